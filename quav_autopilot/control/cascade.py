@@ -1,0 +1,92 @@
+"""The flight controller: outer ISMC -> reference filter -> inner ISMC -> mixer, with the wrench
+estimator feeding both loops. One `step` per control period; no I/O, no clock of its own."""
+from __future__ import annotations
+
+from math import isfinite
+
+from ..estimation.state import VehicleState
+from ..guidance.reference import Reference
+from .config import ControllerConfig
+from .euler_model import euler_from_quaternion, euler_rates
+from .ismc import InnerISMC, OuterISMC
+from .mixer import Mixer, allocate
+from .reference_filter import AttitudeReferenceFilter
+from .wrench_estimator import WrenchEstimator
+
+Vec3 = tuple[float, float, float]
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+class NonFiniteInput(ValueError):
+    """A state or reference with NaN/inf reached the controller; the step is refused."""
+
+
+class FlightController:
+    """Runs the cascade at the control rate. After `step`, the attributes hold the values of that
+    step (eta_d, eta_dot_d, thrust, tau, omega_cmd, f_hat, ...) for telemetry."""
+
+    def __init__(self, cfg: ControllerConfig):
+        self.cfg = cfg
+        dt = cfg.dt
+        self.outer = OuterISMC(cfg.outer, cfg.mass, cfg.g, dt * cfg.outer_divider)
+        self.inner = InnerISMC(cfg.inner, cfg.inertia, dt)
+        self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta)
+        self.estimator = WrenchEstimator(cfg.mass, cfg.inertia, cfg.g, dt, cfg.estimator_coefficients,
+                                         cfg.torque_model)
+        self.mixer = Mixer(cfg.c_t, cfg.c_q, cfg.arm, cfg.omega_min, cfg.omega_max)
+        self.feedback = cfg.estimator_feedback
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget integrals, filter and estimator state (on arming, or a new start)."""
+        self.outer.reset()
+        self.inner.reset()
+        self.filter.reset()
+        self.estimator.reset()
+        self._count = 0
+        self.thrust = self.cfg.mass * self.cfg.g
+        self.phi_d = self.theta_d = 0.0
+        self.eta = self.eta_d = self.eta_dot_d = self.eta_dd_d = _ZERO3
+        self.tau: Vec3 = _ZERO3
+        self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
+        self.commands = (0.0, 0.0, 0.0, 0.0)
+        self.f_hat: Vec3 = _ZERO3
+        self.tau_hat: Vec3 = _ZERO3
+
+    def step(self, s: VehicleState, ref: Reference) -> tuple[float, float, float, float]:
+        """One control period: returns the normalised rotor commands (u1..u4 in [0, 1])."""
+        if not s.is_finite() or not _finite_ref(ref):
+            raise NonFiniteInput("state or reference is not finite")
+        w, x, y, z = s.q
+        eta = euler_from_quaternion(w, x, y, z)
+        eta_dot = euler_rates(eta[0], eta[1], s.omega[0], s.omega[1], s.omega[2])
+        est = self.estimator
+        f_hat, tau_hat = est.estimate(s.v, eta, eta_dot, s.omega)
+        if not self.feedback:
+            f_fb, tau_fb = _ZERO3, _ZERO3
+        else:
+            f_fb, tau_fb = f_hat, tau_hat
+        if self._count % self.cfg.outer_divider == 0:
+            self.thrust, self.phi_d, self.theta_d = self.outer.update(
+                s.p, s.v, ref.p, ref.v, ref.a, ref.yaw, f_fb)
+        self._count += 1
+        (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d)
+        eta_d = (fp, ft, ref.yaw)
+        eta_dot_d = (rp, rt, ref.yaw_rate)
+        eta_dd_d = (ap, at, ref.yaw_acc)
+        tau = self.inner.update(eta, eta_dot, s.omega, eta_d, eta_dot_d, eta_dd_d, tau_fb)
+        mixer = self.mixer
+        w2 = mixer.squared_speeds(self.thrust, tau)
+        thrust, tau_applied = allocate(mixer.c_t, mixer.c_q, mixer.arm, w2) if mixer.saturated else (self.thrust, tau)
+        est.integrate(thrust, tau_applied)
+        inv = 1.0 / mixer.w_max
+        om = (w2[0] ** 0.5, w2[1] ** 0.5, w2[2] ** 0.5, w2[3] ** 0.5)
+        self.eta, self.eta_d, self.eta_dot_d, self.eta_dd_d = eta, eta_d, eta_dot_d, eta_dd_d
+        self.tau, self.f_hat, self.tau_hat = tau_applied, f_hat, tau_hat
+        self.omega_cmd = om
+        self.commands = (om[0] * inv, om[1] * inv, om[2] * inv, om[3] * inv)
+        return self.commands
+
+
+def _finite_ref(r: Reference) -> bool:
+    return all(isfinite(v) for v in (*r.p, *r.v, *r.a, r.yaw, r.yaw_rate, r.yaw_acc))

@@ -1,0 +1,124 @@
+"""The controller's configuration: schema, defaults (package data controller.toml) and loading."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any, Mapping
+
+from quav_config import ConfigError, Field, apply_overrides, load_toml, parse
+
+from .ismc import SlidingGains
+
+_POS = dict(lo=0.0)
+
+
+def _vec(doc: str, lo: float | None = 0.0, hi: float | None = None) -> Field:
+    return Field("floats", length=3, lo=lo, hi=hi, doc=doc)
+
+
+def _loop(axes: str) -> dict:
+    return {
+        "lambda1": _vec(f"tanh gain, {axes}", lo=0.0, hi=1e6),
+        "lambda2": _vec(f"linear reaching gain, {axes}", lo=0.0, hi=1e6),
+        "k1": _vec(f"proportional surface gain, {axes}", lo=0.0, hi=1e6),
+        "k2": _vec(f"integral surface gain, {axes}", lo=0.0, hi=1e6),
+        "epsilon": Field("floats", default=(1.0, 1.0, 1.0), length=3, lo=1e-9, hi=1e6,
+                         doc=f"tanh boundary-layer width, {axes}"),
+    }
+
+
+SCHEMA = {
+    "model": {
+        "mass": Field("float", lo=1e-3, hi=1e3, doc="kg"),
+        "g": Field("float", default=9.81, lo=0.0, hi=100.0, doc="m/s^2"),
+        "inertia": Field("str", default="as-simulated", choices=("table", "as-simulated")),
+        "inertia_sets": {
+            "table": Field("floats", length=3, lo=1e-9, hi=1e3, doc="kg m^2"),
+            "as-simulated": Field("floats", length=3, lo=1e-9, hi=1e3, doc="kg m^2"),
+        },
+        "c_t": Field("float", lo=1e-12, hi=1.0, doc="N s^2/rad^2"),
+        "c_q": Field("float", lo=1e-12, hi=1.0, doc="N m s^2/rad^2"),
+        "arm": Field("float", lo=1e-3, hi=10.0, doc="m"),
+    },
+    "rates": {
+        "control_hz": Field("float", default=1000.0, lo=50.0, hi=10000.0, doc="Hz"),
+        "outer_divider": Field("int", default=1, lo=1, hi=100),
+    },
+    "outer": _loop("x y z"),
+    "inner": _loop("roll pitch yaw"),
+    "reference_filter": {
+        "kind": Field("str", default="difference", choices=("difference", "filter")),
+        "omega_n": Field("float", default=300.0, lo=1.0, hi=1e5, doc="rad/s"),
+        "zeta": Field("float", default=1.0, lo=0.05, hi=10.0),
+    },
+    "estimator": {
+        "coefficients": Field("floats", default=(100.0,), lo=1e-9, hi=1e12, doc="c0..c_{r-1}"),
+        "feedback": Field("bool", default=False),
+        "torque_model": Field("str", default="corrected", choices=("corrected", "paper")),
+    },
+    "mixer": {
+        "omega_min": Field("float", default=0.0, lo=0.0, hi=1e4, doc="rad/s"),
+        "omega_max": Field("float", default=500.0, lo=1.0, hi=1e4, doc="rad/s"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    mass: float
+    g: float
+    inertia_name: str
+    inertia: tuple[float, float, float]
+    c_t: float
+    c_q: float
+    arm: float
+    control_hz: float
+    outer_divider: int
+    outer: SlidingGains
+    inner: SlidingGains
+    filter_kind: str
+    filter_omega_n: float
+    filter_zeta: float
+    estimator_coefficients: tuple[float, ...]
+    estimator_feedback: bool
+    torque_model: str
+    omega_min: float
+    omega_max: float
+    raw: Mapping[str, Any]
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_hz
+
+
+def default_table() -> dict:
+    return load_toml(resources.files("quav_autopilot.data").joinpath("controller.toml"))
+
+
+def controller_config(data: Mapping[str, Any] | None = None, source: str = "controller.toml",
+                      overrides: Mapping[str, Any] | None = None) -> ControllerConfig:
+    """Build the configuration from a raw table (default: the packaged controller.toml) and
+    dotted overrides such as {"estimator.feedback": True, "model.inertia": "table"}."""
+    raw = default_table() if data is None else dict(data)
+    if overrides:
+        raw = apply_overrides(raw, overrides)
+    c = parse(raw, SCHEMA, source)
+    m = c["model"]
+    if c["mixer"]["omega_min"] >= c["mixer"]["omega_max"]:
+        raise ConfigError(source, "mixer.omega_min", "must be below mixer.omega_max")
+    gains = lambda t: SlidingGains(t["lambda1"], t["lambda2"], t["k1"], t["k2"], t["epsilon"])  # noqa: E731
+    return ControllerConfig(
+        mass=m["mass"], g=m["g"], inertia_name=m["inertia"], inertia=m["inertia_sets"][m["inertia"]],
+        c_t=m["c_t"], c_q=m["c_q"], arm=m["arm"],
+        control_hz=c["rates"]["control_hz"], outer_divider=c["rates"]["outer_divider"],
+        outer=gains(c["outer"]), inner=gains(c["inner"]),
+        filter_kind=c["reference_filter"]["kind"], filter_omega_n=c["reference_filter"]["omega_n"],
+        filter_zeta=c["reference_filter"]["zeta"],
+        estimator_coefficients=c["estimator"]["coefficients"],
+        estimator_feedback=c["estimator"]["feedback"], torque_model=c["estimator"]["torque_model"],
+        omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"], raw=raw,
+    )
+
+
+def load_controller_config(path: str, overrides: Mapping[str, Any] | None = None) -> ControllerConfig:
+    return controller_config(load_toml(path), str(path), overrides)

@@ -1,0 +1,91 @@
+"""Derivatives of the desired roll and pitch for the inner loop.
+
+phi_d and theta_d come out of the outer loop (they depend on feedback), so their first and
+second derivatives cannot come from the planner. Two documented choices:
+
+- "difference": backward differences at the control rate (no lag beyond half a sample; the
+  inner loop tracks phi_d, theta_d themselves);
+- "filter": a second-order low-pass per channel, y'' = wn^2 (u - y) - 2 zeta wn y', discretised
+  exactly (zero-order hold) at the control period; the inner loop tracks the filtered y with its
+  analytic y', y''. wn must be >= ~200 rad/s with the paper's gains (50 rad/s destabilises the cascade).
+"""
+from __future__ import annotations
+
+
+def _expm2(a11: float, a12: float, a21: float, a22: float) -> tuple[float, float, float, float]:
+    """exp of a 2x2 matrix by scaling and squaring of a Taylor series (used once, at set-up)."""
+    norm = max(abs(a11) + abs(a12), abs(a21) + abs(a22))
+    k = 0
+    while norm > 0.5:
+        norm *= 0.5
+        k += 1
+    s = 0.5 ** k
+    b11, b12, b21, b22 = a11 * s, a12 * s, a21 * s, a22 * s
+    # sum_{n<=12} B^n / n!
+    r11, r12, r21, r22 = 1.0, 0.0, 0.0, 1.0
+    t11, t12, t21, t22 = 1.0, 0.0, 0.0, 1.0
+    for n in range(1, 13):
+        t11, t12, t21, t22 = (
+            (t11 * b11 + t12 * b21) / n, (t11 * b12 + t12 * b22) / n,
+            (t21 * b11 + t22 * b21) / n, (t21 * b12 + t22 * b22) / n,
+        )
+        r11, r12, r21, r22 = r11 + t11, r12 + t12, r21 + t21, r22 + t22
+    for _ in range(k):
+        r11, r12, r21, r22 = (
+            r11 * r11 + r12 * r21, r11 * r12 + r12 * r22,
+            r21 * r11 + r22 * r21, r21 * r12 + r22 * r22,
+        )
+    return r11, r12, r21, r22
+
+
+class AttitudeReferenceFilter:
+    """Turns the outer loop's (phi_d, theta_d) into (value, rate, acceleration) for the inner loop."""
+
+    __slots__ = ("kind", "dt", "wn", "zeta", "_phi", "_gam", "_state", "_started")
+
+    def __init__(self, kind: str, dt: float, omega_n: float = 300.0, zeta: float = 1.0):
+        if kind not in ("difference", "filter"):
+            raise ValueError(f"unknown reference filter kind {kind!r}")
+        self.kind = kind
+        self.dt = dt
+        self.wn = omega_n
+        self.zeta = zeta
+        a21, a22 = -omega_n * omega_n, -2.0 * zeta * omega_n
+        p11, p12, p21, p22 = _expm2(0.0, 1.0, a21, a22)
+        self._phi = (p11, p12, p21, p22)
+        # Gamma = A^-1 (Phi - I) B with B = (0, wn^2): A^-1 = [[a22, -1], [-a21, 0]] / (-a21)
+        wn2 = omega_n * omega_n
+        g1 = (a22 * p12 - (p22 - 1.0)) / (-a21) * wn2
+        g2 = p12 * wn2
+        self._gam = (g1, g2)
+        self.reset()
+
+    def reset(self) -> None:
+        self._started = False
+        self._state = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # per channel: value, rate, (difference: last rate)
+
+    def update(self, phi_d: float, theta_d: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """Returns ((phi, theta), (phi_dot, theta_dot), (phi_ddot, theta_ddot)) to track."""
+        st = self._state
+        if not self._started:
+            self._started = True
+            st[0], st[1], st[2] = phi_d, 0.0, 0.0
+            st[3], st[4], st[5] = theta_d, 0.0, 0.0
+            return (phi_d, theta_d), (0.0, 0.0), (0.0, 0.0)
+        if self.kind == "difference":
+            inv = 1.0 / self.dt
+            r1 = (phi_d - st[0]) * inv
+            r2 = (theta_d - st[3]) * inv
+            acc1 = (r1 - st[1]) * inv
+            acc2 = (r2 - st[4]) * inv
+            st[0], st[1], st[3], st[4] = phi_d, r1, theta_d, r2
+            return (phi_d, theta_d), (r1, r2), (acc1, acc2)
+        p11, p12, p21, p22 = self._phi
+        g1, g2 = self._gam
+        wn2, c = self.wn * self.wn, 2.0 * self.zeta * self.wn
+        y1, v1 = st[0], st[1]
+        y1, v1 = p11 * y1 + p12 * v1 + g1 * phi_d, p21 * y1 + p22 * v1 + g2 * phi_d
+        y2, v2 = st[3], st[4]
+        y2, v2 = p11 * y2 + p12 * v2 + g1 * theta_d, p21 * y2 + p22 * v2 + g2 * theta_d
+        st[0], st[1], st[3], st[4] = y1, v1, y2, v2
+        return (y1, y2), (v1, v2), (wn2 * (phi_d - y1) - c * v1, wn2 * (theta_d - y2) - c * v2)

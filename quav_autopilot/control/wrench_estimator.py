@@ -1,0 +1,139 @@
+"""Momentum-based external-wrench estimator of order r (paper eq. 33-37), with the mass estimate.
+
+Generalised momentum q = [m v; M(eta) eta_dot] with M eta_dot = Q^T I omega, nominal m and I.
+Its model rate is  q_dot = w + [m g e3 - u_T R e3;  (Mdot - C) eta_dot + Q^T tau_b],  w = [f_e; tau_e].
+gamma_1 = K_1 (q - q(0) - int(w_hat + model rate)),  gamma_i = K_i int(gamma_{i-1} - w_hat),  w_hat = gamma_r,
+so w_hat = G(s) w with G(s) = c0 / (s^r + c_{r-1} s^{r-1} + ... + c0) and prod_{i>j} K_i = c_j.
+
+torque_model "corrected" uses (Mdot - C) eta_dot = Qdot^T I omega - Q^T (omega x I omega), which holds for
+the paper's C. The paper's own form, C^T eta_dot (= Qdot^T I omega), assumes Mdot = C + C^T, which is false
+for this C and biases tau_hat by -Q^T (omega x I omega); it is kept as torque_model "paper".
+
+Discretisation: forward Euler at the control period. Each step, `estimate` reads the measured state and
+returns w_hat; `integrate` then adds the command that will act until the next step.
+"""
+from __future__ import annotations
+
+from math import cos, sin
+
+from .euler_model import qdot_t_times, qt_times
+
+Vec3 = tuple[float, float, float]
+
+
+def chain_gains(coefficients: tuple[float, ...]) -> tuple[float, ...]:
+    """K_1..K_r from c_0..c_{r-1}: K_r = c_{r-1}, K_i = c_{i-1} / c_i."""
+    r = len(coefficients)
+    if r < 1 or any(c <= 0.0 for c in coefficients):
+        raise ValueError("estimator coefficients must be positive, at least one")
+    return tuple(coefficients[i - 1] / coefficients[i] for i in range(1, r)) + (coefficients[-1],)
+
+
+class WrenchEstimator:
+    """Estimates [f_e (world NED, N); tau_e (generalised Euler coordinates, N m)] and the vehicle mass."""
+
+    __slots__ = ("mass", "inertia", "g", "dt", "gains", "corrected", "_integral", "_stages", "_q0",
+                 "_pending", "_chain", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
+
+    def __init__(self, mass: float, inertia: Vec3, g: float, dt: float, coefficients: tuple[float, ...],
+                 torque_model: str = "corrected"):
+        if torque_model not in ("corrected", "paper"):
+            raise ValueError(f"unknown torque_model {torque_model!r}")
+        self.mass, self.inertia, self.g, self.dt = mass, inertia, g, dt
+        self.gains = chain_gains(tuple(coefficients))
+        self.corrected = torque_model == "corrected"
+        self.reset()
+
+    def reset(self) -> None:
+        r = len(self.gains)
+        self._integral = [0.0] * 6
+        self._stages = [[0.0] * 6 for _ in range(r - 1)]  # integrator states of gamma_2..gamma_r
+        self._q0: list[float] | None = None
+        self._pending: tuple | None = None
+        self._vel_prev: Vec3 | None = None
+        self._chain: list[list[float]] = []
+        self._mass_started = False
+        self._mass_den = [0.0] * r
+        self.f_hat: Vec3 = (0.0, 0.0, 0.0)
+        self.tau_hat: Vec3 = (0.0, 0.0, 0.0)
+        self.mass_hat = self.mass
+
+    def estimate(self, v: Vec3, eta: Vec3, eta_dot: Vec3, omega: Vec3) -> tuple[Vec3, Vec3]:
+        """w_hat at the current sample; returns (f_hat, tau_hat)."""
+        m = self.mass
+        ixx, iyy, izz = self.inertia
+        phi, theta, psi = eta
+        w1, w2, w3 = omega
+        h1, h2, h3 = ixx * w1, iyy * w2, izz * w3
+        qa = qt_times(phi, theta, h1, h2, h3)
+        q = (m * v[0], m * v[1], m * v[2], qa[0], qa[1], qa[2])
+        if self._q0 is None:
+            self._q0 = list(q)
+        # the state-dependent part of the model rate, kept for integrate()
+        cd = qdot_t_times(phi, theta, eta_dot[0], eta_dot[1], h1, h2, h3)
+        if self.corrected:
+            gx = qt_times(phi, theta, w2 * h3 - w3 * h2, w3 * h1 - w1 * h3, w1 * h2 - w2 * h1)
+            cd = (cd[0] - gx[0], cd[1] - gx[1], cd[2] - gx[2])
+        self._eta = eta
+        self._pending = cd
+        k = self.gains
+        integral, q0 = self._integral, self._q0
+        k1 = k[0]
+        gamma = [k1 * (q[i] - q0[i] - integral[i]) for i in range(6)]
+        chain = [gamma]
+        for j, stage in enumerate(self._stages):
+            gamma = [k[j + 1] * x for x in stage]
+            chain.append(gamma)
+        self._chain = chain
+        self.f_hat = (gamma[0], gamma[1], gamma[2])
+        self.tau_hat = (gamma[3], gamma[4], gamma[5])
+        self._update_mass(v)
+        return self.f_hat, self.tau_hat
+
+    def integrate(self, thrust: float, tau_b: Vec3) -> None:
+        """Advance the integrals with the command (u_T [N], tau_b [N m]) that acts until the next sample."""
+        if self._pending is None:
+            return
+        dt, m, g = self.dt, self.mass, self.g
+        phi, theta, psi = self._eta
+        cph, sph, cth, sth, cps, sps = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
+        re3 = (cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth)
+        gt = qt_times(phi, theta, tau_b[0], tau_b[1], tau_b[2])
+        cd = self._pending
+        rate = (
+            -thrust * re3[0], -thrust * re3[1], m * g - thrust * re3[2],
+            cd[0] + gt[0], cd[1] + gt[1], cd[2] + gt[2],
+        )
+        w_hat = self.f_hat + self.tau_hat
+        integral = self._integral
+        for i in range(6):
+            integral[i] += dt * (w_hat[i] + rate[i])
+        chain = self._chain
+        for j, stage in enumerate(self._stages):
+            src = chain[j]
+            for i in range(6):
+                stage[i] += dt * (src[i] - w_hat[i])
+        self._pending = None
+
+    def _update_mass(self, v: Vec3) -> None:
+        """m_hat = m + f_hat_z / (g - a_z) in NED (the paper's eq. 39 has the sign of a_z wrong);
+        a_z from velocity differences, filtered by the same G(s) as f_hat so the two stay in step."""
+        vp = self._vel_prev
+        self._vel_prev = v
+        if vp is None:
+            return
+        x = self.g - (v[2] - vp[2]) / self.dt
+        den = self._mass_den
+        if not self._mass_started:
+            self._mass_started = True
+            den[:] = [x] * len(den)
+        k, dt = self.gains, self.dt
+        # the same chain as the estimator, applied to a scalar: y_1' = K_1 (x - y_r), y_i' = K_i (y_{i-1} - y_r)
+        y_r = den[-1]
+        prev = x
+        for i in range(len(den)):
+            cur = den[i]
+            den[i] = cur + dt * k[i] * (prev - y_r)
+            prev = cur
+        if den[-1] > 1e-6:
+            self.mass_hat = self.mass + self.f_hat[2] / den[-1]

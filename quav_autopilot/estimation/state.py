@@ -1,0 +1,35 @@
+"""The vehicle state as the controller consumes it, whatever produced it (mocap, truth, an EKF)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import isfinite
+
+from ..control.euler_model import euler_from_quaternion, euler_rates
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """One state estimate: t [s] (the run's clock), p [m] and v [m/s] in world NED,
+    q (w, x, y, z) body->NED, omega body rates [rad/s] (FRD)."""
+
+    t: float
+    p: Vec3
+    v: Vec3
+    q: tuple[float, float, float, float]
+    omega: Vec3
+
+    def is_finite(self) -> bool:
+        return all(isfinite(x) for x in (self.t, *self.p, *self.v, *self.q, *self.omega))
+
+
+class EulerView:
+    """Euler angles and Euler rates of a state, for the paper's Euler-angle controller."""
+
+    __slots__ = ("eta", "eta_dot")
+
+    def __init__(self, s: VehicleState):
+        w, x, y, z = s.q
+        self.eta = euler_from_quaternion(w, x, y, z)
+        self.eta_dot = euler_rates(self.eta[0], self.eta[1], *s.omega)

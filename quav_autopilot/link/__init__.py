@@ -1,0 +1,1 @@
+"""MAVLink-facing services of the autopilot (sans-IO protocol state machines)."""
