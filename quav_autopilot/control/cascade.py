@@ -89,4 +89,5 @@ class FlightController:
 
 
 def _finite_ref(r: Reference) -> bool:
-    return all(isfinite(v) for v in (*r.p, *r.v, *r.a, r.yaw, r.yaw_rate, r.yaw_acc))
+    p, v, a = r.p, r.v, r.a
+    return isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + a[0] + a[1] + a[2] + r.yaw + r.yaw_rate + r.yaw_acc)

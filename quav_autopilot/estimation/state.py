@@ -21,7 +21,10 @@ class VehicleState:
     omega: Vec3
 
     def is_finite(self) -> bool:
-        return all(isfinite(x) for x in (self.t, *self.p, *self.v, *self.q, *self.omega))
+        # a sum is finite only if every term is (NaN and inf propagate; overflow errs on the safe side)
+        p, v, q, w = self.p, self.v, self.q, self.omega
+        return isfinite(self.t + p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + q[0] + q[1] + q[2] + q[3]
+                        + w[0] + w[1] + w[2])
 
 
 class EulerView:

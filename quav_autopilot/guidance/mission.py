@@ -176,7 +176,10 @@ class Mission:
         return self._ends
 
     def item_at(self, t: float) -> int:
-        """Index of the item in force at t [s]: items cover [start, end); -1 before 0, len(items) at or after the end."""
+        """Index of the item in force at t [s].
+
+        Items cover [start, end); -1 before 0, len(items) at or after the end (as Reference.segment).
+        """
         if t < 0.0:
             return -1
         return bisect_right(self._ends, t)
@@ -267,11 +270,12 @@ def _item_from_dict(raw: Any, source: str, i: int) -> Item:
         raise ConfigError(source, f"{where}.kind", "missing")
     kind = check_value(raw["kind"], _KIND, source, f"{where}.kind")
     if kind == "hold":
-        return HoldItem(**{k: v for k, v in parse(raw, _HOLD, source, where + ".").items() if k != "kind"})
+        return HoldItem(parse(raw, _HOLD, source, where + ".")["hold"])
     if kind == "line":
         d = parse(raw, _LINE, source, where + ".")
         if (d["to"] is None) == (d["delta"] is None):
-            raise ConfigError(source, f"{where}.to", "give exactly one of 'to' (absolute) or 'delta' (relative)")
+            raise ConfigError(source, f"{where}.to",
+                              "give exactly one of 'to' (absolute) or 'delta' (relative)")
         return LineItem(d["duration"], d["to"], d["delta"], d["hold"], d["yaw"])
     schema = dict(_HELIX)
     if not isinstance(raw.get("axis"), str):

@@ -19,7 +19,11 @@ def septic(tau: float) -> tuple[float, float, float, float]:
         return 1.0, 0.0, 0.0, 0.0
     r = 1.0 - tau
     t2 = tau * tau
-    s = t2 * t2 * (35.0 + tau * (-84.0 + tau * (70.0 - 20.0 * tau)))
+    if tau <= 0.5:
+        s = t2 * t2 * (35.0 + tau * (-84.0 + tau * (70.0 - 20.0 * tau)))
+    else:  # s(tau) = 1 - s(1 - tau): exact near the end, where the direct form loses ~1e-14
+        r2 = r * r
+        s = 1.0 - r2 * r2 * (35.0 + r * (-84.0 + r * (70.0 - 20.0 * r)))
     ds = 140.0 * t2 * tau * r * r * r
     dds = 420.0 * t2 * r * r * (1.0 - 2.0 * tau)
     ddds = 840.0 * tau * r * (1.0 + 5.0 * tau * (tau - 1.0))
@@ -27,7 +31,10 @@ def septic(tau: float) -> tuple[float, float, float, float]:
 
 
 def time_law(t: float, t0: float, duration: float) -> tuple[float, float, float, float]:
-    """s, ds/dt [1/s], d2s/dt2 [1/s^2], d3s/dt3 [1/s^3] at time t [s] of a law starting at t0 lasting duration [s] (> 0)."""
+    """s, ds/dt [1/s], d2s/dt2 [1/s^2], d3s/dt3 [1/s^3] at time t [s].
+
+    The law starts at t0 [s] and lasts duration [s] (> 0).
+    """
     k = 1.0 / duration
     s, ds, dds, ddds = septic((t - t0) * k)
     return s, ds * k, dds * k * k, ddds * k * k * k
