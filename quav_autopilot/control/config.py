@@ -58,7 +58,7 @@ SCHEMA = {
     },
     "mixer": {
         "omega_min": Field("float", default=0.0, lo=0.0, hi=1e4, doc="rad/s"),
-        "omega_max": Field("float", default=500.0, lo=1.0, hi=1e4, doc="rad/s"),
+        "omega_max": Field("float", default=1000.0, lo=1.0, hi=1e4, doc="rad/s"),
     },
 }
 

@@ -1,0 +1,90 @@
+"""The in-process closed loop: the autopilot's controller and the plant's dynamics wired directly.
+
+The very classes the two-process SITL runs (FlightController, Mission, Plant), stepped together at
+the control rate with a zero-order hold of the rotor commands, as lockstep SITL does. Optionally
+`actuation_delay` whole steps of extra latency (the paper's published runs had one).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+from quav_autopilot.control.cascade import FlightController
+from quav_autopilot.control.config import ControllerConfig, controller_config
+from quav_autopilot.estimation.state import VehicleState
+from quav_autopilot.guidance import Mission, paper_mission
+from quav_sitl_plant.dynamics import Plant
+from quav_sitl_plant.scenario import Scenario, load_scenario
+from quav_sitl_plant.vehicle import VehicleParams, load_vehicle
+
+from .summary import TrackingStats
+
+
+@dataclass
+class OfflineRun:
+    """Everything one offline run is made of, built from a scenario."""
+
+    scenario: Scenario
+    inertia: str
+    controller_cfg: ControllerConfig
+    vehicle: VehicleParams
+    mission: Mission
+    actuation_delay: int = 0
+
+
+def build_run(scenario: str | Scenario = "S1", inertia: str = "as-simulated",
+              controller_overrides: Mapping[str, Any] | None = None, actuation_delay: int = 0,
+              mission: Mission | None = None) -> OfflineRun:
+    sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    if sc.start != "paper":
+        raise ValueError(f"scenario {sc.name!r} starts on the ground: the offline loop flies paper starts only "
+                         "(the two-process SITL flies take-off and landing)")
+    overrides = {"model.inertia": inertia, **sc.autopilot, **dict(controller_overrides or {})}
+    cfg = controller_config(overrides=overrides)
+    vehicle = load_vehicle(inertia=inertia, overrides=sc.vehicle_overrides())
+    return OfflineRun(sc, inertia, cfg, vehicle, mission or paper_mission(), actuation_delay)
+
+
+StepHook = Callable[[float, VehicleState, Any, FlightController, Plant], None]
+
+
+def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None = None) -> dict:
+    """Fly the run's mission; returns the summary (see gcs_tools.summary)."""
+    cfg, mission = run.controller_cfg, run.mission
+    dt = cfg.dt
+    ctrl = FlightController(cfg)
+    plant = Plant(run.vehicle, dt, position=mission.start,
+                  quaternion=_yaw_quaternion(mission.start_yaw), wrench=run.scenario.wrench)
+    stats = TrackingStats()
+    steps = int(round((mission.duration if duration is None else duration) / dt))
+    to_omega = plant.rotors.omegas_from_commands   # the wire map u -> omega, as the plant process does
+    delay = deque([(0.0, 0.0, 0.0, 0.0)] * run.actuation_delay) if run.actuation_delay else None
+    hover = (run.vehicle.mass * run.vehicle.g / (4.0 * run.vehicle.c_t)) ** 0.5
+    if delay is not None:
+        delay = deque([(hover, hover, hover, hover)] * run.actuation_delay)
+    outer, inner = ctrl.outer, ctrl.inner
+    for k in range(steps):
+        t = k * dt
+        s = VehicleState(t, plant.position, plant.velocity, plant.quaternion, plant.body_rates)
+        ref = mission.sample(t)
+        u = ctrl.step(s, ref)
+        omega = to_omega(u)
+        stats.add(t, outer.error, outer.error_rate, inner.error, ctrl.thrust, ctrl.omega_cmd)
+        if on_step is not None:
+            on_step(t, s, ref, ctrl, plant)
+        if delay is not None:
+            delay.append(omega)
+            omega = delay.popleft()
+        plant.step(omega)
+    est = ctrl.estimator
+    stats.set_final(est.f_hat, est.tau_hat, est.mass_hat)
+    out = {"scenario": run.scenario.name, "inertia": run.inertia, "duration_s": steps * dt}
+    out.update(stats.result())
+    out["actuation_delay_steps"] = run.actuation_delay
+    return out
+
+
+def _yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    from math import cos, sin
+    return (cos(0.5 * yaw), 0.0, 0.0, sin(0.5 * yaw))
