@@ -9,8 +9,10 @@ torque_model "corrected" uses (Mdot - C) eta_dot = Qdot^T I omega - Q^T (omega x
 the paper's C. The paper's own form, C^T eta_dot (= Qdot^T I omega), assumes Mdot = C + C^T, which is false
 for this C and biases tau_hat by -Q^T (omega x I omega); it is kept as torque_model "paper".
 
-Discretisation: forward Euler at the control period. Each step, `estimate` reads the measured state and
-returns w_hat; `integrate` then adds the command that will act until the next step.
+Discretisation at the control period: each step, `estimate` reads the measured state, closes the interval
+since the last sample (trapezoid of the model rate under the command that acted over it: second order in
+dt, which matters on a fast-rotating body; forward Euler for w_hat) and returns w_hat; `integrate` then
+opens the next interval with the command that will act over it.
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ class WrenchEstimator:
     """Estimates [f_e (world NED, N); tau_e (generalised Euler coordinates, N m)] and the vehicle mass."""
 
     __slots__ = ("mass", "inertia", "g", "dt", "gains", "corrected", "_integral", "_stages", "_q0",
-                 "_pending", "_chain", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
+                 "_pending", "_opened", "_chain", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
 
     def __init__(self, mass: float, inertia: Vec3, g: float, dt: float, coefficients: tuple[float, ...],
                  torque_model: str = "corrected"):
@@ -50,6 +52,7 @@ class WrenchEstimator:
         self._stages = [[0.0] * 6 for _ in range(r - 1)]  # integrator states of gamma_2..gamma_r
         self._q0: list[float] | None = None
         self._pending: tuple | None = None
+        self._opened: tuple | None = None
         self._vel_prev: Vec3 | None = None
         self._chain: list[list[float]] = []
         self._mass_started = False
@@ -57,6 +60,19 @@ class WrenchEstimator:
         self.f_hat: Vec3 = (0.0, 0.0, 0.0)
         self.tau_hat: Vec3 = (0.0, 0.0, 0.0)
         self.mass_hat = self.mass
+
+    def _model_rate(self, thrust: float, tau_b: Vec3) -> tuple[float, ...]:
+        """The model rate of q at the current sample under the command (thrust, tau_b)."""
+        m, g = self.mass, self.g
+        phi, theta, psi = self._eta
+        cph, sph, cth, sth, cps, sps = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
+        gt = qt_times(phi, theta, tau_b[0], tau_b[1], tau_b[2])
+        cd = self._pending
+        return (
+            -thrust * (cph * sth * cps + sph * sps), -thrust * (cph * sth * sps - sph * cps),
+            m * g - thrust * cph * cth,
+            cd[0] + gt[0], cd[1] + gt[1], cd[2] + gt[2],
+        )
 
     def estimate(self, v: Vec3, eta: Vec3, eta_dot: Vec3, omega: Vec3) -> tuple[Vec3, Vec3]:
         """w_hat at the current sample; returns (f_hat, tau_hat)."""
@@ -69,15 +85,30 @@ class WrenchEstimator:
         q = (m * v[0], m * v[1], m * v[2], qa[0], qa[1], qa[2])
         if self._q0 is None:
             self._q0 = list(q)
-        # the state-dependent part of the model rate, kept for integrate()
+        # the state-dependent part of the model rate at this sample
         cd = qdot_t_times(phi, theta, eta_dot[0], eta_dot[1], h1, h2, h3)
         if self.corrected:
             gx = qt_times(phi, theta, w2 * h3 - w3 * h2, w3 * h1 - w1 * h3, w1 * h2 - w2 * h1)
             cd = (cd[0] - gx[0], cd[1] - gx[1], cd[2] - gx[2])
         self._eta = eta
         self._pending = cd
+        integral = self._integral
+        if self._opened is not None:
+            # close the interval since the last sample: trapezoid of the model rate under the command
+            # that acted over it, forward Euler for w_hat (whose new value is not known yet)
+            start, cmd, w_prev = self._opened
+            end = self._model_rate(*cmd)
+            dt = self.dt
+            for i in range(6):
+                integral[i] += dt * (w_prev[i] + 0.5 * (start[i] + end[i]))
+            chain = self._chain
+            for j, stage in enumerate(self._stages):
+                src = chain[j]
+                for i in range(6):
+                    stage[i] += dt * (src[i] - w_prev[i])
+            self._opened = None
         k = self.gains
-        integral, q0 = self._integral, self._q0
+        q0 = self._q0
         k1 = k[0]
         gamma = [k1 * (q[i] - q0[i] - integral[i]) for i in range(6)]
         chain = [gamma]
@@ -91,29 +122,10 @@ class WrenchEstimator:
         return self.f_hat, self.tau_hat
 
     def integrate(self, thrust: float, tau_b: Vec3) -> None:
-        """Advance the integrals with the command (u_T [N], tau_b [N m]) that acts until the next sample."""
+        """Open the interval to the next sample with the command (u_T [N], tau_b [N m]) that acts over it."""
         if self._pending is None:
             return
-        dt, m, g = self.dt, self.mass, self.g
-        phi, theta, psi = self._eta
-        cph, sph, cth, sth, cps, sps = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
-        re3 = (cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth)
-        gt = qt_times(phi, theta, tau_b[0], tau_b[1], tau_b[2])
-        cd = self._pending
-        rate = (
-            -thrust * re3[0], -thrust * re3[1], m * g - thrust * re3[2],
-            cd[0] + gt[0], cd[1] + gt[1], cd[2] + gt[2],
-        )
-        w_hat = self.f_hat + self.tau_hat
-        integral = self._integral
-        for i in range(6):
-            integral[i] += dt * (w_hat[i] + rate[i])
-        chain = self._chain
-        for j, stage in enumerate(self._stages):
-            src = chain[j]
-            for i in range(6):
-                stage[i] += dt * (src[i] - w_hat[i])
-        self._pending = None
+        self._opened = (self._model_rate(thrust, tau_b), (thrust, tau_b), self.f_hat + self.tau_hat)
 
     def _update_mass(self, v: Vec3) -> None:
         """m_hat = m + f_hat_z / (g - a_z) in NED (the paper's eq. 39 has the sign of a_z wrong);

@@ -1,0 +1,28 @@
+"""Human-readable rendering of a run summary."""
+from __future__ import annotations
+
+from .paper_results import compare
+
+
+def format_summary(s: dict) -> str:
+    lines = [f"scenario {s.get('scenario')}  inertia {s.get('inertia')}  duration {s.get('duration_s', 0):.1f} s"]
+    for extra in ("transport", "sim_s", "wall_s"):
+        if extra in s:
+            lines[-1] += f"  {extra} {s[extra]}"
+    lines.append(f"{'':14}{'x / roll':>12}{'y / pitch':>12}{'z / yaw':>12}")
+    for group, unit in (("pos", "m"), ("vel", "m/s"), ("att", "rad")):
+        lines.append(f"peak {group:<4}{unit:>5}" + "".join(f"{v:12.3e}" for v in s["peak"][group]))
+        lines.append(f"rms  {group:<4}{unit:>5}" + "".join(f"{v:12.3e}" for v in s["rms"][group]))
+    for group in ("pos", "att"):
+        lines.append(f"peak>2s {group:<6}" + "".join(f"{v:12.3e}" for v in s["after_2s_peak"][group]))
+    lines.append("thrust [N] %.4f .. %.4f   rotors [rad/s] %.2f .. %.2f" % (*s["thrust_n"], *s["rotor_rad_s"]))
+    f = s["final"]
+    lines.append("final f_e [N] " + " ".join(f"{v:.4f}" for v in f["f_e"]) + "   tau_e [N m] "
+                 + " ".join(f"{v:.4f}" for v in f["tau_e"]) + f"   mass {f['mass_kg']:.4f} kg")
+    rows = compare(s) if s.get("inertia") == "as-simulated" else []
+    if rows:
+        lines.append("vs the paper (as-simulated inertia):  ours / paper, <= 1.10 matches or beats")
+        for name, ours, paper, ratio in rows:
+            flag = "" if ratio <= 1.10 else "   <-- worse than the paper"
+            lines.append(f"  {name:<20}{ours:12.3e}{paper:12.3e}{ratio:9.3f}{flag}")
+    return "\n".join(lines)
