@@ -26,3 +26,25 @@ def compare(summary: dict) -> list[tuple[str, float, float, float]]:
     if "vel_z" in paper:
         rows.append(("vel z", summary["peak"]["vel"][2], paper["vel_z"], summary["peak"]["vel"][2] / paper["vel_z"]))
     return rows
+
+
+def markdown_table(as_sim: dict[str, dict], table: dict[str, dict] | None = None) -> str:
+    """Paper vs ours (as-simulated inertia) per scenario, plus ours with table inertia if given."""
+    paper = paper_results()
+    f = lambda v: " ".join(f"{x:.2e}" for x in v)  # noqa: E731
+    lines = ["| scenario | source | peak pos x y z [m] | peak att roll pitch yaw [rad] | after 2 s pos [m] | "
+             "after 2 s att [rad] | worst ours/paper |",
+             "|---|---|---|---|---|---|---|"]
+    for name in sorted(as_sim):
+        p, s = paper.get(name), as_sim[name]
+        if p:
+            lines.append(f"| {name} | paper | {f(p['pos'])} | {f(p['att'])} | {f(p['after_2s_pos'])} | "
+                         f"{f(p['after_2s_att'])} | |")
+        worst = max((r[3] for r in compare(s)), default=float("nan"))
+        lines.append(f"| {name} | ours | {f(s['peak']['pos'])} | {f(s['peak']['att'])} | "
+                     f"{f(s['after_2s_peak']['pos'])} | {f(s['after_2s_peak']['att'])} | {worst:.3f} |")
+        if table and name in table:
+            t = table[name]
+            lines.append(f"| {name} | ours, table inertia | {f(t['peak']['pos'])} | {f(t['peak']['att'])} | "
+                         f"{f(t['after_2s_peak']['pos'])} | {f(t['after_2s_peak']['att'])} | |")
+    return "\n".join(lines)

@@ -1,0 +1,23 @@
+# Two commands on a fresh machine: `make sitl` flies the paper mission, `make test` runs the tests.
+# Both create .venv and install the project (and its test extras) into it the first time.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --disable-pip-version-check -e '.[test]'
+	touch $@
+
+.PHONY: sitl test offline bench
+sitl: $(BIN)/.installed
+	$(BIN)/quav-sitl offline --scenario S1
+
+offline: $(BIN)/.installed
+	for s in S1 S2 S3 S4 S5; do $(BIN)/quav-sitl offline --scenario $$s || exit 1; done
+
+test: $(BIN)/.installed
+	$(BIN)/python -m pytest -q
+
+bench: $(BIN)/.installed
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

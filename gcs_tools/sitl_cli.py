@@ -1,0 +1,86 @@
+"""quav-sitl: fly the paper's mission, in one process (`offline`) or as two MAVLink processes (`run`)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from quav_config import ConfigError
+
+
+def _parse_set(values: list[str]) -> dict:
+    out = {}
+    for item in values or []:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError("--set", item, "expected NAME=VALUE")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def cmd_offline(args: argparse.Namespace) -> int:
+    from .offline import build_run, fly, record_to
+
+    run = build_run(args.scenario, args.inertia, _parse_set(args.set), args.delay)
+    started = time.perf_counter()
+    if args.out:
+        with record_to(args.out, run) as hook:
+            summary = fly(run, args.duration, on_step=hook)
+    else:
+        summary = fly(run, args.duration)
+    summary["wall_s"] = round(time.perf_counter() - started, 3)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        from .summary_format import format_summary
+        print(format_summary(summary))
+        if args.out:
+            print(f"log: {args.out}")
+    return 0
+
+
+def cmd_paper_table(args: argparse.Namespace) -> int:
+    from .offline import build_run, fly
+    from .paper_results import markdown_table
+
+    names = ["S1", "S2", "S3", "S4", "S5"]
+    as_sim = {n: fly(build_run(n, "as-simulated", actuation_delay=args.delay)) for n in names}
+    table = {n: fly(build_run(n, "table", actuation_delay=args.delay)) for n in names}
+    print(markdown_table(as_sim, table))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quav-sitl", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    off = sub.add_parser("offline", help="fly a scenario in one process (controller and plant wired directly)")
+    off.add_argument("--scenario", default="S1", help="S1..S5 or a scenario file (default S1)")
+    off.add_argument("--inertia", default="as-simulated", choices=("table", "as-simulated"))
+    off.add_argument("--out", help="write the full-rate MCAP log here")
+    off.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    off.add_argument("--duration", type=float, help="seconds of mission to fly (default: all of it)")
+    off.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay (the paper had 1)")
+    off.add_argument("--set", action="append", metavar="NAME=VALUE",
+                     help="controller setting, e.g. --set estimator.feedback=true --set inner.epsilon=[1,1,1]")
+    off.set_defaults(func=cmd_offline)
+    tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")
+    tab.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay")
+    tab.set_defaults(func=cmd_paper_table)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ValueError) as exc:
+        print(f"quav-sitl: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
