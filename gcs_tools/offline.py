@@ -18,7 +18,7 @@ from quav_sitl_plant.dynamics import Plant
 from quav_sitl_plant.scenario import Scenario, load_scenario
 from quav_sitl_plant.vehicle import VehicleParams, load_vehicle
 
-from .summary import TrackingStats
+from quav_autopilot.telemetry.tracking_stats import TrackingStats
 
 
 @dataclass
@@ -50,7 +50,7 @@ StepHook = Callable[[float, VehicleState, Any, FlightController, Plant], None]
 
 
 def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None = None) -> dict:
-    """Fly the run's mission; returns the summary (see gcs_tools.summary)."""
+    """Fly the run's mission; returns the summary (see quav_autopilot.telemetry.tracking_stats)."""
     cfg, mission = run.controller_cfg, run.mission
     dt = cfg.dt
     ctrl = FlightController(cfg)
@@ -88,3 +88,32 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
 def _yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     from math import cos, sin
     return (cos(0.5 * yaw), 0.0, 0.0, sin(0.5 * yaw))
+
+
+class record_to:
+    """Context manager: an MCAP log of a run, full rate, in simulated time. Yields the step hook."""
+
+    def __init__(self, path: str, run: OfflineRun):
+        self.path, self.run = path, run
+
+    def __enter__(self) -> StepHook:
+        from quav_autopilot.telemetry.recorder import ControlRecorder
+        from quav_sitl_plant.truth_log import TruthRecorder
+        from quav_telemetry import LogWriter
+
+        run = self.run
+        self.log = LogWriter(self.path)
+        self.log.metadata("run", {"kind": "offline", "scenario": run.scenario.name, "inertia": run.inertia,
+                                  "actuation_delay_steps": run.actuation_delay})
+        self.log.metadata("controller", run.controller_cfg.raw)
+        self.log.metadata("vehicle", run.vehicle.as_dict())
+        self.log.metadata("mission", run.mission.to_dict())
+        ctl, truth = ControlRecorder(self.log), TruthRecorder(self.log)
+
+        def hook(t, s, ref, ctrl, plant):
+            ctl.record(t, s, ref, ctrl)
+            truth.record(plant)
+        return hook
+
+    def __exit__(self, *exc) -> None:
+        self.log.close()
