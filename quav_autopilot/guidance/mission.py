@@ -6,7 +6,9 @@ start. :meth:`Mission.sample` is the 1 kHz hot path: per-item constants are prec
 plain floats, and it finds the item from the last one used (bisect as a fallback).
 
 File form (TOML, see ``data/missions/paper.toml``): ``name``, ``start`` [m NED], ``start_yaw``
-[rad], then ``[[item]]`` tables with ``kind`` = "line" | "helix" | "hold". :func:`mission_from_dict`
+[rad], then ``[[item]]`` tables with ``kind`` = "line" | "helix" | "hold", or one of the tagged
+lines "waypoint" | "takeoff" | "land" (same fields as "line"; the tag tells the executor what the
+line is for, e.g. "land" ends in touchdown detection and disarm). :func:`mission_from_dict`
 checks them and fails with a ConfigError naming the file and the field (``item[1].duration``);
 :meth:`Mission.to_dict` gives the same form back.
 """
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar, Mapping, Union
@@ -28,6 +30,9 @@ from .time_law import septic
 
 #: Shortest motion or dead time [s] a file may ask for (one 1 kHz control period).
 MIN_DURATION = 1e-3
+
+#: Tags of a :class:`LineItem`: a plain line, or one made from a waypoint, takeoff or land command.
+LINE_KINDS = ("line", "waypoint", "takeoff", "land")
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -54,6 +59,8 @@ class LineItem(_Item):
     """Straight line to ``to`` (absolute, m NED) or by ``delta`` (m, relative): give exactly one.
 
     duration [s] of the motion, hold [s] at rest after it, yaw [rad] target (None: keep).
+    kind (keyword only): one of LINE_KINDS, "line" by default; the motion is the same line for all,
+    the tag says what it is for ("takeoff", "land": the executor's flight-phase logic).
     """
 
     duration: float
@@ -61,7 +68,12 @@ class LineItem(_Item):
     delta: Vec3 | None = None
     hold: float = 0.0
     yaw: float | None = None
-    kind: ClassVar[str] = "line"
+    kind: str = field(default="line", kw_only=True)
+
+    def __post_init__(self) -> None:
+        if self.kind not in LINE_KINDS:
+            raise ValueError(f"LineItem kind must be one of {', '.join(LINE_KINDS)}, "
+                             f"got {self.kind!r}")
 
 
 @dataclass(frozen=True)
@@ -238,7 +250,7 @@ _TIMES = {
     "hold": Field("float", default=0.0, lo=0.0, doc="s, dead time at rest after the motion"),
     "yaw": Field("float", default=None, doc="rad, yaw at the end (unwrapped); absent: keep"),
 }
-_KIND = Field("str", choices=("line", "helix", "hold"), doc="item kind")
+_KIND = Field("str", choices=(*LINE_KINDS, "helix", "hold"), doc="item kind")
 _LINE = {
     "kind": _KIND,
     "to": Field("floats", default=None, length=3, doc="m, NED end point"),
@@ -271,12 +283,12 @@ def _item_from_dict(raw: Any, source: str, i: int) -> Item:
     kind = check_value(raw["kind"], _KIND, source, f"{where}.kind")
     if kind == "hold":
         return HoldItem(parse(raw, _HOLD, source, where + ".")["hold"])
-    if kind == "line":
+    if kind in LINE_KINDS:
         d = parse(raw, _LINE, source, where + ".")
         if (d["to"] is None) == (d["delta"] is None):
             raise ConfigError(source, f"{where}.to",
                               "give exactly one of 'to' (absolute) or 'delta' (relative)")
-        return LineItem(d["duration"], d["to"], d["delta"], d["hold"], d["yaw"])
+        return LineItem(d["duration"], d["to"], d["delta"], d["hold"], d["yaw"], kind=kind)
     schema = dict(_HELIX)
     if not isinstance(raw.get("axis"), str):
         schema["axis"] = _HELIX_AXIS_VEC
