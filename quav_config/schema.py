@@ -26,7 +26,8 @@ class ConfigError(ValueError):
 class Field:
     """One entry of a schema.
 
-    kind: "float", "int", "bool", "str", "floats" (list of floats) or "table" (free-form).
+    kind: "float", "int", "bool", "str", "floats" (list of floats), "strs" (list of strings) or
+    "table" (free-form).
     length: exact list length for "floats" (None = any length, at least one).
     lo/hi: inclusive bounds for numbers (each element for "floats").
     choices: allowed values for "str".
@@ -101,6 +102,10 @@ def check_value(value: Any, spec: Field, source: str, field: str) -> Any:
         return tuple(
             _check_number(v, spec, source, f"{field}[{i}]", integer=False) for i, v in enumerate(value)
         )
+    if kind == "strs":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(source, field, f"expected a list of strings, got {value!r}")
+        return tuple(value)
     if kind == "table":
         if not isinstance(value, dict):
             raise ConfigError(source, field, f"expected a table, got {value!r}")

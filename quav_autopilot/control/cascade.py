@@ -10,7 +10,7 @@ from .config import ControllerConfig
 from .euler_model import euler_from_quaternion, euler_rates
 from .ismc import InnerISMC, OuterISMC
 from .mixer import Mixer, allocate
-from .reference_filter import AttitudeReferenceFilter
+from .reference_filter import AttitudeReferenceFilter, FeedforwardAttitudeReference
 from .wrench_estimator import WrenchEstimator
 
 Vec3 = tuple[float, float, float]
@@ -30,7 +30,11 @@ class FlightController:
         dt = cfg.dt
         self.outer = OuterISMC(cfg.outer, cfg.mass, cfg.g, dt * cfg.outer_divider)
         self.inner = InnerISMC(cfg.inner, cfg.inertia, dt)
-        self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta)
+        if cfg.filter_kind == "feedforward":
+            self.filter = FeedforwardAttitudeReference(dt, cfg.mass, cfg.g, cfg.filter_omega_n, cfg.filter_zeta)
+        else:
+            self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta)
+        self._ff = cfg.filter_kind == "feedforward"
         self.estimator = WrenchEstimator(cfg.mass, cfg.inertia, cfg.g, dt, cfg.estimator_coefficients,
                                          cfg.torque_model)
         self.mixer = Mixer(cfg.c_t, cfg.c_q, cfg.arm, cfg.omega_min, cfg.omega_max)
@@ -70,7 +74,11 @@ class FlightController:
             self.thrust, self.phi_d, self.theta_d = self.outer.update(
                 s.p, s.v, ref.p, ref.v, ref.a, ref.yaw, f_fb)
         self._count += 1
-        (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d)
+        if self._ff:
+            (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d, ref.a, ref.j, ref.yaw,
+                                                              ref.yaw_rate, f_fb)
+        else:
+            (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d)
         eta_d = (fp, ft, ref.yaw)
         eta_dot_d = (rp, rt, ref.yaw_rate)
         eta_dd_d = (ap, at, ref.yaw_acc)

@@ -47,7 +47,7 @@ SCHEMA = {
     "outer": _loop("x y z"),
     "inner": _loop("roll pitch yaw"),
     "reference_filter": {
-        "kind": Field("str", default="difference", choices=("difference", "filter")),
+        "kind": Field("str", default="difference", choices=("difference", "filter", "feedforward")),
         "omega_n": Field("float", default=300.0, lo=1.0, hi=1e5, doc="rad/s"),
         "zeta": Field("float", default=1.0, lo=0.05, hi=10.0),
     },

@@ -70,18 +70,22 @@ class OuterISMC:
         self.error = (ex, ey, ez)
         self.error_rate = (dx, dy, dz)
         self.mu = (mx, my, mz)
-        mzg = mz - self.g
-        if mzg > -1e-3:
-            # The paper's attitude extraction needs net upward thrust; a demand for downward
-            # acceleration beyond free fall is limited to (almost) zero thrust.
-            mzg = -1e-3
-        u_t = m * sqrt(mx * mx + my * my + mzg * mzg)
-        cy, sy_ = cos(yaw_d), sin(yaw_d)
-        arg = m / u_t * (my * cy - mx * sy_)
-        arg = 1.0 if arg > 1.0 else (-1.0 if arg < -1.0 else arg)
-        phi_d = asin(arg)
-        theta_d = atan((mx * cy + my * sy_) / mzg)
-        return u_t, phi_d, theta_d
+        return thrust_attitude(mx, my, mz, yaw_d, m, self.g)
+
+
+def thrust_attitude(mx: float, my: float, mz: float, yaw: float, m: float, g: float) -> tuple[float, float, float]:
+    """Eq. (31-32): the thrust [N] and roll, pitch [rad] that realise the acceleration mu at yaw psi_d.
+
+    The extraction needs net upward thrust: a demand for downward acceleration beyond free fall is
+    limited to (almost) zero thrust."""
+    mzg = mz - g
+    if mzg > -1e-3:
+        mzg = -1e-3
+    u_t = m * sqrt(mx * mx + my * my + mzg * mzg)
+    cy, sy = cos(yaw), sin(yaw)
+    arg = m / u_t * (my * cy - mx * sy)
+    arg = 1.0 if arg > 1.0 else (-1.0 if arg < -1.0 else arg)
+    return u_t, asin(arg), atan((mx * cy + my * sy) / mzg)
 
 
 class InnerISMC:

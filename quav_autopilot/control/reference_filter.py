@@ -1,10 +1,11 @@
 """Derivatives of the desired roll and pitch for the inner loop.
 
 phi_d and theta_d come out of the outer loop (they depend on feedback), so their first and
-second derivatives cannot come from the planner. Two documented choices:
+second derivatives cannot come from the planner. Three documented choices:
 
 - "difference": backward differences at the control rate (no lag beyond half a sample; the
   inner loop tracks phi_d, theta_d themselves);
+- "feedforward": see FeedforwardAttitudeReference below;
 - "filter": a second-order low-pass per channel, y'' = wn^2 (u - y) - 2 zeta wn y', discretised
   exactly (zero-order hold) at the control period; the inner loop tracks the filtered y with its
   analytic y', y''. wn must be >= ~200 rad/s with the paper's gains (50 rad/s destabilises the cascade).
@@ -51,7 +52,7 @@ class AttitudeReferenceFilter:
         self.wn = omega_n
         self.zeta = zeta
         a21, a22 = -omega_n * omega_n, -2.0 * zeta * omega_n
-        p11, p12, p21, p22 = _expm2(0.0, 1.0, a21, a22)
+        p11, p12, p21, p22 = _expm2(0.0, dt, a21 * dt, a22 * dt)   # exp(A dt)
         self._phi = (p11, p12, p21, p22)
         # Gamma = A^-1 (Phi - I) B with B = (0, wn^2): A^-1 = [[a22, -1], [-a21, 0]] / (-a21)
         wn2 = omega_n * omega_n
@@ -89,3 +90,50 @@ class AttitudeReferenceFilter:
         y2, v2 = p11 * y2 + p12 * v2 + g1 * theta_d, p21 * y2 + p22 * v2 + g2 * theta_d
         st[0], st[1], st[3], st[4] = y1, v1, y2, v2
         return (y1, y2), (v1, v2), (wn2 * (phi_d - y1) - c * v1, wn2 * (theta_d - y2) - c * v2)
+
+
+class FeedforwardAttitudeReference:
+    """phi_d, theta_d split into the attitude the planned flight needs and what the feedback adds.
+
+    The feedforward part comes from the planner alone: the attitude that realises mu_ff = a_d - f_hat/m
+    at yaw psi_d (eq. 31-32), whose rate is a central difference along the planned jerk and yaw rate
+    (a_d +- j_d h, psi_d +- psi_dot_d h: exact to O(h^2), free of measurement noise) and whose
+    acceleration is the backward difference of that rate. The feedback part (phi_d minus the
+    feedforward) is what measurement noise reaches, so its derivatives come from the second-order
+    filter; the inner loop tracks feedforward + filtered feedback. Against float32 mocap states (whose
+    position steps the paper's high-gain outer loop turns into 3e-5 rad steps of phi_d) this keeps the
+    reference smooth; its cost is the filter's lag on the feedback part during disturbance transients
+    (S5 peak roll 3.1e-4 rad against 2.5e-4 with "difference").
+    """
+
+    __slots__ = ("dt", "mass", "g", "h", "residual", "_prev_rate", "_started")
+
+    def __init__(self, dt: float, mass: float, g: float, omega_n: float, zeta: float, h: float = 1e-3):
+        self.dt, self.mass, self.g, self.h = dt, mass, g, h
+        self.residual = AttitudeReferenceFilter("filter", dt, omega_n, zeta)
+        self.reset()
+
+    def reset(self) -> None:
+        self.residual.reset()
+        self._prev_rate = (0.0, 0.0)
+        self._started = False
+
+    def update(self, phi_d: float, theta_d: float, a: tuple, j: tuple, yaw: float, yaw_rate: float,
+               f_fb: tuple):
+        from .ismc import thrust_attitude
+
+        m, g, h = self.mass, self.g, self.h
+        mx, my, mz = a[0] - f_fb[0] / m, a[1] - f_fb[1] / m, a[2] - f_fb[2] / m
+        _, p0, t0 = thrust_attitude(mx, my, mz, yaw, m, g)
+        _, pp, tp = thrust_attitude(mx + j[0] * h, my + j[1] * h, mz + j[2] * h, yaw + yaw_rate * h, m, g)
+        _, pm, tm = thrust_attitude(mx - j[0] * h, my - j[1] * h, mz - j[2] * h, yaw - yaw_rate * h, m, g)
+        inv2h = 0.5 / h
+        rp, rt = (pp - pm) * inv2h, (tp - tm) * inv2h
+        if self._started:
+            ap, at = (rp - self._prev_rate[0]) / self.dt, (rt - self._prev_rate[1]) / self.dt
+        else:
+            ap = at = 0.0
+            self._started = True
+        self._prev_rate = (rp, rt)
+        (r1, r2), (dr1, dr2), (ar1, ar2) = self.residual.update(phi_d - p0, theta_d - t0)
+        return (p0 + r1, t0 + r2), (rp + dr1, rt + dr2), (ap + ar1, at + ar2)
