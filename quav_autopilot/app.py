@@ -1,0 +1,251 @@
+"""The autopilot: state source -> supervisor (modes, mission) -> flight controller -> actuator message.
+
+`Autopilot` owns no socket and reads no clock: the runner hands it HIL datagrams (`on_hil`) and GCS
+datagrams (`on_gcs`) and sends what comes back. In lockstep the run's clock is HIL_SENSOR.time_usec;
+in real time the runner passes its monotonic time to `control_tick`. Work is split so that the actuator
+reply goes out first (`on_hil` returns it) and the bookkeeping (`after_step`: logging, telemetry, GCS
+events) runs while the plant integrates its step.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
+from quav_wire import Encoder, FrameParser, decode
+
+from .config import AutopilotConfig
+from .control.cascade import FlightController, NonFiniteInput
+from .control.config import ControllerConfig
+from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
+from .estimation.state import VehicleState
+from .link.mission_encoding import mission_from_items
+from .runtime.clock import MonotonicClock, SimClock
+from .runtime.jitter import Jitter
+from .runtime.rate_group import RateGroup
+from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
+from .telemetry.tracking_stats import TrackingStats
+
+os.environ.setdefault("MAVLINK20", "1")
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_AUTO_ENABLED = 4
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP = 1
+MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4 = 2, 12
+_PLAN_MODES = (Mode.MISSION, Mode.TAKEOFF, Mode.LAND, Mode.RTL)
+
+
+class Autopilot:
+    def __init__(self, cfg: AutopilotConfig, ctrl_cfg: ControllerConfig, log=None):
+        self.cfg = cfg
+        self.ctrl_cfg = ctrl_cfg
+        self.controller = FlightController(ctrl_cfg)
+        sup = dict(cfg.supervisor)
+        self.idle = sup.pop("idle_command")
+        speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+        home_lla = cfg.home_lla
+        self.supervisor = Supervisor(
+            SupervisorConfig(**sup),
+            lambda items, start, yaw: mission_from_items(items, start, yaw, home_lla[:2], **speeds))
+        self.clock = SimClock()
+        self.clock_rt = MonotonicClock() if not cfg.lockstep else None
+        self.jitter = Jitter()
+        self.parser = FrameParser()
+        self.encoder = Encoder(cfg.sysid, cfg.compid)
+        self.source_stats = SourceStats()
+        self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
+        self.control_group = RateGroup("control", ctrl_cfg.control_hz)
+        self.state: VehicleState | None = None
+        self.ref = None
+        self.commands = (0.0, 0.0, 0.0, 0.0)
+        self.running_control = False
+        self.sensor_samples = 0
+        self.stale_samples = 0          # control periods without a fresh state estimate
+        self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
+        self.control_errors = 0
+        self.plant_heartbeats = 0
+        self.stats: TrackingStats | None = None
+        self._mission_t0: float | None = None
+        self._last_mission_summary: dict | None = None
+        self._new_sample = False
+        self.gcs = None           # set by attach_gcs (the GcsLink)
+        self.recorder = None
+        self.log = log
+        self.log_group = RateGroup("log", cfg.log_rate_hz) if log is not None and cfg.log_rate_hz > 0 else None
+        if log is not None:
+            from .telemetry.recorder import ControlRecorder
+            self.recorder = ControlRecorder(log)
+            self._events = log
+        self.on_event: Callable[[str, dict], None] | None = None
+
+    # ------------------------------------------------------------------ HIL side (hot path)
+
+    def kick(self) -> bytes:
+        """The HEARTBEAT that tells the plant where we are (PX4 sends one to start the simulator)."""
+        return self.encoder.heartbeat(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, self._base_mode(), 0, 3)
+
+    def on_hil(self, data: bytes, now_us: int | None = None) -> bytes | None:
+        """Take one HIL datagram. Lockstep (now_us None): HIL_SENSOR.time_usec is the clock, the control
+        step runs and the actuator reply is returned. Real time: the state is stamped with the runner's
+        now_us and nothing else happens (control runs on the runner's clock via control_tick)."""
+        sample_us = None
+        state_rec = None
+        for frame in self.parser.feed(data):
+            mid = frame.msgid
+            if mid == MSG_ID_HIL_SENSOR:
+                sample_us = decode(mid, frame.payload).time_usec
+            elif mid == MSG_ID_ODOMETRY and self.cfg.state_source == "odometry":
+                state_rec = decode(mid, frame.payload)
+            elif mid == MSG_ID_HIL_STATE_QUATERNION and self.cfg.state_source == "ground_truth":
+                state_rec = decode(mid, frame.payload)
+            elif mid == MSG_ID_HEARTBEAT:
+                self.plant_heartbeats += 1
+        if now_us is not None:
+            if state_rec is not None:
+                self._take_state(state_rec, now_us * 1e-6)
+            if sample_us is not None:
+                self.sensor_samples += 1
+            return None
+        if sample_us is None:
+            return None
+        if not self.clock.set(sample_us):
+            self.backwards_samples += 1
+            return None
+        self.sensor_samples += 1
+        t = self.clock.now
+        if state_rec is not None:
+            self._take_state(state_rec, t)
+        if self.control_group.due(self.clock.now_us):
+            self._control(t)
+        self._new_sample = True
+        return self.actuator_message(sample_us)
+
+    def _take_state(self, rec, t: float) -> None:
+        if self.cfg.state_source == "odometry":
+            s = from_odometry(rec, t, self.source_stats)
+        else:
+            s = from_ground_truth(rec, t, self._origin_lla(), self.source_stats)
+        if s is not None:
+            self.state = self.smoother(s) if self.smoother is not None else s
+
+    def _origin_lla(self):
+        lat, lon, alt = self.cfg.home_lla
+        return (lat, lon, alt)
+
+    def control_tick(self, t: float) -> None:
+        """Real-time mode: one control period at the runner's clock t [s]."""
+        self._control(t)
+        self._new_sample = True
+
+    def _control(self, t: float) -> None:
+        s = self.state
+        sup = self.supervisor
+        fresh = s is not None and t - s.t <= sup.cfg.state_timeout_s
+        if s is not None:
+            sup.observe(s)
+        if not fresh:
+            # no current estimate: keep the last command (a failsafe decides what happens next)
+            self.stale_samples += 1
+            if not sup.armed:
+                self.commands = (0.0, 0.0, 0.0, 0.0)
+            return
+        ref = sup.reference(t, s)
+        if ref is None:
+            self.ref = None
+            self.running_control = False
+            self.commands = (self.idle,) * 4 if sup.armed else (0.0, 0.0, 0.0, 0.0)
+            return
+        if not self.running_control:
+            self.controller.reset()
+            self.running_control = True
+        try:
+            self.commands = self.controller.step(s, ref)
+        except NonFiniteInput:
+            self.control_errors += 1
+            return
+        self.ref = ref
+        self._track(t, sup)
+
+    def _track(self, t: float, sup: Supervisor) -> None:
+        """Tracking statistics over each mission flown (the run summary)."""
+        if sup.mode == Mode.MISSION and not sup.mission_done:
+            if self.stats is None:
+                self.stats = TrackingStats()
+                self._mission_t0 = t
+            c = self.controller
+            self.stats.add(t - self._mission_t0, c.outer.error, c.outer.error_rate, c.inner.error, c.thrust,
+                           c.omega_cmd)
+        elif self.stats is not None:
+            self._close_mission(t)
+
+    def _close_mission(self, t: float) -> None:
+        est = self.controller.estimator
+        self.stats.set_final(est.f_hat, est.tau_hat, est.mass_hat)
+        out = self.stats.result()
+        out["duration_s"] = t - self._mission_t0
+        out["mission_start_s"] = self._mission_t0
+        self._last_mission_summary = out
+        if self.log is not None:
+            self.log.event("/autopilot/events", t, {"kind": "mission_summary", **_jsonable(out)})
+        self.stats = None
+
+    def mission_summary(self) -> dict | None:
+        """The summary of the last mission flown (or of the one in progress)."""
+        if self.stats is not None:
+            self._close_mission(self.clock.now if self.cfg.lockstep else self.state.t if self.state else 0.0)
+        return self._last_mission_summary
+
+    def _base_mode(self) -> int:
+        sup = self.supervisor
+        mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if sup.armed:
+            mode |= MAV_MODE_FLAG_SAFETY_ARMED
+            if sup.mode in _PLAN_MODES:
+                mode |= MAV_MODE_FLAG_AUTO_ENABLED
+        return mode
+
+    def actuator_message(self, time_usec: int) -> bytes:
+        """HIL_ACTUATOR_CONTROLS: motors 0..3 as u = omega / omega_max in [0, 1]. `mode` carries
+        SAFETY_ARMED when armed and AUTO_ENABLED while a plan is flown (mission, takeoff, land, RTL):
+        the plant releases a held vehicle on both (the paper start)."""
+        flags = HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if self.cfg.lockstep else 0
+        return self.encoder.hil_actuator_controls(time_usec, self.commands, self._base_mode(), flags)
+
+    # ------------------------------------------------------------------ bookkeeping (off the hot path)
+
+    def after_step(self, now: float) -> None:
+        """Logging of the step just taken; called after the actuator reply went out."""
+        if not self._new_sample:
+            return
+        self._new_sample = False
+        s = self.state
+        if self.gcs is not None:
+            self.gcs.update_state(s)
+        if self.log_group is not None and self.ref is not None and s is not None \
+                and self.log_group.due(int(round(now * 1e6))):
+            self.recorder.record(now, s, self.ref, self.controller)
+
+    def attach_gcs(self, gcs) -> None:
+        self.gcs = gcs
+
+    def stats_dict(self) -> dict:
+        return {
+            "sensor_samples": self.sensor_samples,
+            "stale_samples": self.stale_samples,
+            "backwards_samples": self.backwards_samples,
+            "control_errors": self.control_errors,
+            "state_source": self.source_stats.as_dict(),
+            "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),
+            "control_runs": self.control_group.runs,
+            "control_skipped": self.control_group.skipped,
+            "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
+        }
+
+
+def _jsonable(d):
+    if isinstance(d, dict):
+        return {k: _jsonable(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_jsonable(v) for v in d]
+    return d

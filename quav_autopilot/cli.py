@@ -1,0 +1,159 @@
+"""quav-autopilot: the control stack as a process (HIL link to the plant, MAVLink to ground tools)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from quav_config import ConfigError, load_toml
+
+
+def _value(raw: str):
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quav-autopilot", description=__doc__)
+    p.add_argument("--config", help="autopilot TOML (default: the packaged autopilot.toml)")
+    p.add_argument("--controller", help="controller TOML (default: the packaged controller.toml)")
+    p.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, every port offset by N")
+    p.add_argument("--transport", choices=("udp", "zenoh"), help="HIL transport (default udp)")
+    p.add_argument("--plant-port", type=int, help="the plant's UDP port (default 14600 + N)")
+    p.add_argument("--zenoh-endpoint", help="the plant's Zenoh endpoint (default tcp/127.0.0.1:7447 + N)")
+    p.add_argument("--gcs-port", type=int, help="our GCS UDP port (default 18570 + N; 0 = any free port)")
+    p.add_argument("--gcs-remote", action="append", metavar="HOST:PORT",
+                   help="where telemetry goes (repeatable; default 127.0.0.1:14550 and 127.0.0.1:14540 + N)")
+    p.add_argument("--no-lockstep", action="store_true", help="run on the host's clock instead of HIL time")
+    p.add_argument("--state-source", choices=("odometry", "ground_truth"))
+    p.add_argument("--inertia", choices=("table", "as-simulated"), help="the controller's inertia set")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="controller setting, e.g. estimator.feedback=true")
+    p.add_argument("--out", help="write autopilot.mcap here")
+    p.add_argument("--log-rate", type=float, help="Hz of the control channels in the log (default 1000)")
+    p.add_argument("--silence-timeout", type=float, help="wall seconds without HIL data before giving up")
+    p.add_argument("--profile", metavar="FILE", help="write a cProfile of the run here (development)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.profile:
+            import cProfile
+            prof = cProfile.Profile()
+            try:
+                return prof.runcall(_run, args)
+            finally:
+                prof.dump_stats(args.profile)
+        return _run(args)
+    except ConfigError as exc:
+        print(f"quav-autopilot: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args) -> int:
+    from .config import autopilot_config
+    from .control.config import controller_config, load_controller_config
+
+    over = {}
+    if args.transport:
+        over["hil.transport"] = args.transport
+    if args.plant_port is not None:
+        over["hil.plant_port"] = args.plant_port
+    if args.zenoh_endpoint:
+        over["hil.zenoh_endpoint"] = args.zenoh_endpoint
+    if args.gcs_port is not None:
+        over["gcs.local_port"] = args.gcs_port
+    if args.gcs_remote:
+        over["gcs.remotes"] = args.gcs_remote
+    if args.no_lockstep:
+        over["hil.lockstep"] = False
+    if args.state_source:
+        over["hil.state_source"] = args.state_source
+    if args.log_rate is not None:
+        over["log.rate_hz"] = args.log_rate
+    if args.silence_timeout is not None:
+        over["hil.silence_timeout_s"] = args.silence_timeout
+    data = load_toml(args.config) if args.config else None
+    cfg = autopilot_config(data, args.config or "autopilot.toml", over, args.instance)
+    if args.instance and args.plant_port is not None:
+        cfg = _replace(cfg, plant_port=args.plant_port)
+    if args.instance and args.gcs_port is not None:
+        cfg = _replace(cfg, gcs_local_port=args.gcs_port)
+    c_over = {}
+    for item in args.set:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError("--set", item, "expected NAME=VALUE")
+        c_over[key] = _value(raw)
+    if args.inertia:
+        c_over["model.inertia"] = args.inertia
+    ctrl = (load_controller_config(args.controller, c_over) if args.controller
+            else controller_config(overrides=c_over))
+    return serve(cfg, ctrl, args.out, " ".join(sys.argv))
+
+
+def _replace(cfg, **kw):
+    from dataclasses import replace
+    return replace(cfg, **kw)
+
+
+def serve(cfg, ctrl, out: str | None, command_line: str = "") -> int:
+    """Open the links and the log, run the loop until stopped, write the summary."""
+    from quav_wire.transport import UdpLink, ZenohLink
+
+    from .app import Autopilot
+    from .gcs_endpoint import GcsEndpoint
+    from .link.gcs import GcsConfig, GcsLink
+    from .runner import Stop, run_lockstep, run_realtime
+
+    log = None
+    if out:
+        from quav_telemetry import LogWriter
+        log = LogWriter(out)
+        log.metadata("run", {"process": "autopilot", "sysid": cfg.sysid, "transport": cfg.transport,
+                             "lockstep": cfg.lockstep, "state_source": cfg.state_source,
+                             "instance": cfg.instance, "command_line": command_line})
+        log.metadata("autopilot_config", {k: json.dumps(v) for k, v in cfg.raw.items()})
+        log.metadata("controller", ctrl.raw)
+    ap = Autopilot(cfg, ctrl, log)
+    gcs = GcsLink(ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
+                  config=GcsConfig(home_lla=tuple(cfg.home_lla)))
+    ap.attach_gcs(gcs)
+    if cfg.transport == "udp":
+        hil = UdpLink(("127.0.0.1", 0), (cfg.plant_host, cfg.plant_port))
+    else:
+        hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False)
+    ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)
+    stop = Stop()
+    stop.install()
+    print(f"quav-autopilot: sysid {cfg.sysid}, HIL {cfg.transport} "
+          f"{cfg.plant_port if cfg.transport == 'udp' else cfg.zenoh_endpoint}, GCS port {ep.port} -> "
+          + ", ".join(f"{h}:{p}" for h, p in cfg.gcs_remotes)
+          + ("" if cfg.lockstep else ", real time"), flush=True)
+    try:
+        loop = run_lockstep if cfg.lockstep else run_realtime
+        code = loop(ap, hil, ep, stop, cfg.silence_timeout_s, log=lambda m: print(m, flush=True))
+    finally:
+        summary = ap.mission_summary()
+        stats = {**ap.stats_dict(), "gcs": gcs.link_stats,
+                 "gcs_endpoint": {"sent": ep.sent, "received": ep.received, "bad": ep.bad,
+                                  "send_errors": ep.send_errors},
+                 "hil_link": hil.stats.as_dict()}
+        if log is not None:
+            if summary is not None:
+                log.metadata("summary", {k: json.dumps(v) for k, v in summary.items()})
+            log.metadata("stats", {k: json.dumps(v) for k, v in stats.items()})
+            log.close()
+        hil.close()
+        ep.close()
+        print("AUTOPILOT SUMMARY " + json.dumps(summary), flush=True)
+        print("AUTOPILOT STATS " + json.dumps(stats, default=str), flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

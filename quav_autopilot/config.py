@@ -1,0 +1,97 @@
+"""The autopilot process's configuration (package data autopilot.toml), with instance offsets."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any, Mapping
+
+from quav_config import ConfigError, Field, apply_overrides, load_toml, parse
+
+SCHEMA = {
+    "identity": {"sysid": Field("int", 1, lo=1, hi=255), "compid": Field("int", 1, lo=1, hi=255)},
+    "hil": {
+        "transport": Field("str", "udp", choices=("udp", "zenoh")),
+        "plant_host": Field("str", "127.0.0.1"),
+        "plant_port": Field("int", 14600, lo=1, hi=65535),
+        "zenoh_endpoint": Field("str", "tcp/127.0.0.1:7447"),
+        "lockstep": Field("bool", True),
+        "state_source": Field("str", "odometry", choices=("odometry", "ground_truth")),
+        "silence_timeout_s": Field("float", 10.0, lo=0.1, hi=3600.0),
+        "position_smoothing": Field("float", 0.01, lo=1e-6, hi=1.0,
+                                    doc="per-sample gain of the mocap position filter (1 = off)"),
+    },
+    "gcs": {
+        "local_port": Field("int", 18570, lo=0, hi=65535),
+        "remotes": Field("strs", ("127.0.0.1:14550", "127.0.0.1:14540"), doc="host:port where telemetry goes"),
+        "home_lla": Field("floats", (47.397742, 8.545594, 488.0), length=3, lo=-1e4, hi=1e5),
+    },
+    "supervisor": {
+        "takeoff_alt": Field("float", 2.0, lo=0.1, hi=1000.0),
+        "climb_speed": Field("float", 0.5, lo=0.01, hi=20.0),
+        "descent_speed": Field("float", 0.5, lo=0.01, hi=20.0),
+        "cruise_speed": Field("float", 1.0, lo=0.01, hi=50.0),
+        "rtl_alt": Field("float", 2.0, lo=0.1, hi=1000.0),
+        "idle_command": Field("float", 0.1, lo=0.0, hi=0.5),
+        "state_timeout_s": Field("float", 0.1, lo=0.001, hi=10.0),
+    },
+    "log": {"rate_hz": Field("float", 1000.0, lo=0.0, hi=10000.0)},
+}
+
+
+@dataclass(frozen=True)
+class AutopilotConfig:
+    sysid: int
+    compid: int
+    transport: str
+    plant_host: str
+    plant_port: int
+    zenoh_endpoint: str
+    lockstep: bool
+    state_source: str
+    silence_timeout_s: float
+    position_smoothing: float
+    gcs_local_port: int
+    gcs_remotes: tuple[tuple[str, int], ...]
+    home_lla: tuple[float, float, float]
+    supervisor: Mapping[str, float]
+    log_rate_hz: float
+    instance: int
+    raw: Mapping[str, Any]
+
+
+def _remotes(value: Any, source: str) -> tuple[tuple[str, int], ...]:
+    out = []
+    for i, item in enumerate(value):
+        host, sep, port = item.rpartition(":")
+        if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ConfigError(source, f"gcs.remotes[{i}]", f"expected host:port, got {item!r}")
+        out.append((host, int(port)))
+    return tuple(out)
+
+
+def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autopilot.toml",
+                     overrides: Mapping[str, Any] | None = None, instance: int = 0) -> AutopilotConfig:
+    raw = load_toml(resources.files("quav_autopilot.data").joinpath("autopilot.toml")) if data is None else dict(data)
+    if overrides:
+        raw = apply_overrides(raw, overrides)
+    c = parse(raw, SCHEMA, source)
+    remotes = _remotes(c["gcs"]["remotes"], source)
+    if not 0 <= instance <= 200:
+        raise ConfigError(source, "instance", f"must be 0..200, got {instance}")
+    n = instance
+    # instance N: sysid N+1 unless set explicitly; every port offset by N (14550 is shared by all GCSs)
+    sysid = c["identity"]["sysid"] + n
+    remotes = tuple((h, p if p == 14550 else p + n) for h, p in remotes)
+    endpoint = c["hil"]["zenoh_endpoint"]
+    if n:
+        head, _, port = endpoint.rpartition(":")
+        endpoint = f"{head}:{int(port) + n}" if port.isdigit() else endpoint
+    return AutopilotConfig(
+        sysid=sysid, compid=c["identity"]["compid"], transport=c["hil"]["transport"],
+        plant_host=c["hil"]["plant_host"], plant_port=c["hil"]["plant_port"] + n, zenoh_endpoint=endpoint,
+        lockstep=c["hil"]["lockstep"], state_source=c["hil"]["state_source"],
+        silence_timeout_s=c["hil"]["silence_timeout_s"], position_smoothing=c["hil"]["position_smoothing"],
+        gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
+        gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
+        log_rate_hz=c["log"]["rate_hz"], instance=n, raw=raw,
+    )

@@ -1,0 +1,96 @@
+"""The autopilot's I/O loops: lockstep on HIL time, or real time on the host's monotonic clock."""
+from __future__ import annotations
+
+import signal
+import time
+
+from .app import Autopilot
+from .gcs_endpoint import GcsEndpoint
+
+EXIT_OK, EXIT_SILENT = 0, 3
+GCS_PERIOD_US = 4000     # the GCS side (incoming commands, telemetry streams) is served at 250 Hz
+
+
+class Stop:
+    """Set by SIGTERM/SIGINT; the loops finish the step in hand and return."""
+
+    def __init__(self):
+        self.requested = False
+
+    def install(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, self._handler)
+
+    def _handler(self, *_):
+        self.requested = True
+
+
+def _service_gcs(ap: Autopilot, ep: GcsEndpoint, now: float) -> None:
+    gcs = ap.gcs
+    for m in ep.poll():
+        for out in gcs.handle(m, now):
+            ep.send(gcs.encode(out))
+    for out in gcs.tick(now):
+        ep.send(gcs.encode(out))
+
+
+def run_lockstep(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: float, log=print) -> int:
+    """One actuator reply per sensor sample; the GCS side is served between samples on HIL time."""
+    last_data = time.monotonic()
+    last_kick = 0.0
+    next_gcs_us = 0
+    clock = ap.clock
+    while not stop.requested:
+        if ap.sensor_samples == 0 and time.monotonic() - last_kick > 0.2:
+            hil.send(ap.kick())
+            last_kick = time.monotonic()
+        data = hil.recv(0.05)
+        if data is None:
+            if time.monotonic() - last_data > silence_s:
+                log(f"autopilot: no HIL data from the plant for {silence_s:.1f} s (wall); stopping")
+                return EXIT_SILENT
+            _service_gcs(ap, ep, ap.clock.now)
+            continue
+        last_data = time.monotonic()
+        reply = ap.on_hil(data)
+        if reply is not None:
+            hil.send(reply)
+        now = clock.now
+        ap.after_step(now)
+        if clock.now_us >= next_gcs_us:
+            next_gcs_us = clock.now_us + GCS_PERIOD_US
+            _service_gcs(ap, ep, now)
+    return EXIT_OK
+
+
+def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: float, log=print) -> int:
+    """Rate groups on the monotonic clock; the latest state from the plant is used at each tick."""
+    clock = ap.clock_rt
+    period_us = ap.control_group.period_us
+    next_us = clock.now_us
+    last_data = time.monotonic()
+    last_kick = 0.0
+    while not stop.requested:
+        now_us = clock.now_us
+        if ap.sensor_samples == 0 and time.monotonic() - last_kick > 0.2:
+            hil.send(ap.kick())
+            last_kick = time.monotonic()
+        if now_us >= next_us:
+            ap.jitter.add((now_us - next_us) * 1e-6)
+            late = (now_us - next_us) // period_us
+            next_us += (late + 1) * period_us
+            t = now_us * 1e-6
+            ap.control_tick(t)
+            hil.send(ap.actuator_message(now_us))
+            ap.after_step(t)
+            _service_gcs(ap, ep, t)
+            continue
+        wait = (next_us - clock.now_us) * 1e-6
+        data = hil.recv(max(0.0, wait - 0.0002))
+        if data is not None:
+            last_data = time.monotonic()
+            ap.on_hil(data, clock.now_us)
+        elif time.monotonic() - last_data > silence_s:
+            log(f"autopilot: no HIL data from the plant for {silence_s:.1f} s; stopping")
+            return EXIT_SILENT
+    return EXIT_OK

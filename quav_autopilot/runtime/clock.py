@@ -1,0 +1,45 @@
+"""The run's clock. In lockstep it is the plant's HIL_SENSOR.time_usec and nothing else; in real time it
+is the host's monotonic clock (read here, in the runtime, never in control code)."""
+from __future__ import annotations
+
+import time
+
+
+class SimClock:
+    """Simulated time set from HIL samples; must not go backwards (a reset of the plant is reported)."""
+
+    __slots__ = ("now_us", "backwards")
+
+    def __init__(self):
+        self.now_us = 0
+        self.backwards = 0
+
+    def set(self, time_usec: int) -> bool:
+        """Advance to a sample's time; False (and counted) if it would go backwards."""
+        if time_usec < self.now_us:
+            self.backwards += 1
+            return False
+        self.now_us = time_usec
+        return True
+
+    @property
+    def now(self) -> float:
+        return self.now_us * 1e-6
+
+
+class MonotonicClock:
+    """Host time since the clock was made, in the same shape as SimClock."""
+
+    __slots__ = ("_t0", "backwards")
+
+    def __init__(self):
+        self._t0 = time.monotonic_ns()
+        self.backwards = 0
+
+    @property
+    def now_us(self) -> int:
+        return (time.monotonic_ns() - self._t0) // 1000
+
+    @property
+    def now(self) -> float:
+        return self.now_us * 1e-6

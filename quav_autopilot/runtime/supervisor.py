@@ -1,0 +1,345 @@
+"""Arming, flight modes and the mission executor: what the vehicle is doing and which reference it flies.
+
+A pure state machine (no I/O, no clock of its own): commands come in as method calls with the run's
+time and the latest state estimate; `reference(t, state)` gives the guidance reference of this control
+step (or None while the motors must be off or idle); `events` collects what the GCS link reports
+(STATUSTEXT, MISSION_ITEM_REACHED, MISSION_CURRENT changes).
+
+Modes: HOLD (position hold), TAKEOFF, MISSION, LAND, RTL. Landed states follow MAV_LANDED_STATE. Every
+manoeuvre is a guidance Mission started from where the vehicle is meant to be (the current reference
+point, at rest), so references stay continuous in position.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Callable, Sequence
+
+from ..estimation.state import VehicleState
+from ..guidance import LineItem, Mission
+from ..guidance.reference import Reference
+
+
+class Mode(IntEnum):
+    HOLD = 1
+    TAKEOFF = 2
+    MISSION = 3
+    LAND = 4
+    RTL = 5
+
+
+class Landed(IntEnum):     # MAV_LANDED_STATE
+    UNDEFINED = 0
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+class Result(IntEnum):     # MAV_RESULT subset
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+
+
+@dataclass
+class SupervisorConfig:
+    takeoff_alt: float = 2.0        # m above home, for NAV_TAKEOFF without altitude and mission auto-takeoff
+    climb_speed: float = 0.5        # m/s, peak of the time law
+    descent_speed: float = 0.5      # m/s
+    cruise_speed: float = 1.0       # m/s, waypoints and RTL
+    rtl_alt: float = 2.0            # m above home
+    ground_alt: float = 0.15        # m: closer than this to the ground counts as on it
+    land_detect_s: float = 0.5      # s at rest on the ground before the vehicle counts as landed
+    land_speed_max: float = 0.1     # m/s: slower than this counts as at rest
+    state_timeout_s: float = 0.1    # s without a state estimate before arming is refused
+    home: tuple[float, float, float] = (0.0, 0.0, 0.0)   # NED of home (ground below the start)
+
+
+@dataclass
+class Event:
+    kind: str          # "text", "reached", "current", "mode", "armed", "landed"
+    value: object = None
+    severity: int = 6  # MAV_SEVERITY for texts (6 info, 4 warning, 3 error)
+
+
+MissionBuilder = Callable[[Sequence, tuple, float], Mission]
+
+
+def _rest_time(distance: float, speed: float) -> float:
+    """Duration of a time-law move whose peak speed is `speed` (peak = 2.1875 d / T), at least 1 s."""
+    return max(1.0, 2.1875 * distance / max(speed, 1e-6))
+
+
+class Supervisor:
+    def __init__(self, cfg: SupervisorConfig, build_mission: MissionBuilder):
+        self.cfg = cfg
+        self.build_mission = build_mission
+        self.armed = False
+        self.mode = Mode.HOLD
+        self.landed = Landed.UNDEFINED
+        self.plan_items: list = []          # the active uploaded mission (wire items)
+        self.current_seq = 0
+        self.events: list[Event] = []
+        self.mission_done = False
+        self._plan: Mission | None = None   # the manoeuvre in force
+        self._plan_t0 = 0.0
+        self._plan_seqs: list[int] = []     # wire seq of each guidance item of a MISSION plan
+        self._plan_lands = False
+        self._hold_point: tuple | None = None
+        self._last_ref: Reference | None = None
+        self._rest_since: float | None = None
+        self._last_state_t: float | None = None
+
+    # ------------------------------------------------------------------ state input
+
+    def observe(self, s: VehicleState) -> None:
+        """Feed every new state estimate (landed detection, freshness)."""
+        self._last_state_t = s.t
+        height = self.cfg.home[2] - s.p[2]
+        speed = math.sqrt(s.v[0] ** 2 + s.v[1] ** 2 + s.v[2] ** 2)
+        near_ground = height < self.cfg.ground_alt
+        at_rest = speed < self.cfg.land_speed_max
+        if near_ground and at_rest:
+            if self._rest_since is None:
+                self._rest_since = s.t
+        else:
+            self._rest_since = None
+        on_ground = self._rest_since is not None and s.t - self._rest_since >= self.cfg.land_detect_s
+        if not self.armed:
+            new = Landed.ON_GROUND if near_ground else Landed.IN_AIR
+        elif self._plan is None:
+            new = Landed.ON_GROUND                      # armed, idling on the ground
+        elif self._landing():
+            new = Landed.ON_GROUND if on_ground and self._plan_finished(s.t) else Landed.LANDING
+        elif self.mode == Mode.TAKEOFF or near_ground:
+            new = Landed.TAKEOFF
+        else:
+            new = Landed.IN_AIR
+        if new != self.landed:
+            self.landed = new
+            self.events.append(Event("landed", int(new)))
+        if self.armed and self._landing() and new == Landed.ON_GROUND:
+            self._finish_landing(s.t)
+
+    def _landing(self) -> bool:
+        return self.mode == Mode.LAND or (self.mode in (Mode.MISSION, Mode.RTL) and self._plan_lands
+                                          and self._in_last_item())
+
+    def _in_last_item(self) -> bool:
+        return self._last_ref is not None and self._plan is not None and \
+            self._last_ref.segment >= len(self._plan.items) - 1
+
+    def _plan_finished(self, t: float) -> bool:
+        return self._plan is None or t - self._plan_t0 >= self._plan.duration
+
+    def _finish_landing(self, t: float) -> None:
+        self.text("landed: disarming")
+        if self.mode == Mode.MISSION:
+            self._complete_mission()
+        self.disarm(t, force=True)
+
+    # ------------------------------------------------------------------ commands
+
+    def text(self, msg: str, severity: int = 6) -> None:
+        self.events.append(Event("text", msg, severity))
+
+    def _state_fresh(self, t: float) -> bool:
+        return self._last_state_t is not None and t - self._last_state_t <= self.cfg.state_timeout_s
+
+    def arm(self, t: float, s: VehicleState | None, force: bool = False) -> tuple[Result, str]:
+        if self.armed:
+            return Result.ACCEPTED, "already armed"
+        if not force:
+            if s is None or not self._state_fresh(t):
+                return Result.DENIED, "pre-arm: no fresh state estimate"
+            if not s.is_finite():
+                return Result.DENIED, "pre-arm: state estimate not finite"
+            w, x, y, z = s.q
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+            if tilt > 10.0:
+                return Result.DENIED, f"pre-arm: tilted {tilt:.0f} deg"
+            if math.sqrt(sum(v * v for v in s.v)) > 0.2:
+                return Result.DENIED, "pre-arm: vehicle is moving"
+        self.armed = True
+        self.mission_done = False
+        self.events.append(Event("armed", True))
+        self.text("armed" + (" (forced)" if force else ""))
+        # armed on the ground: idle until a take-off; armed in the air (held paper start): hold here
+        if s is not None and self.cfg.home[2] - s.p[2] >= self.cfg.ground_alt:
+            self._enter_hold(t, s.p, self._yaw_of(s))
+        else:
+            self._plan = None
+            self._set_mode(Mode.HOLD)
+        return Result.ACCEPTED, "armed"
+
+    def disarm(self, t: float, force: bool = False) -> tuple[Result, str]:
+        if not self.armed:
+            return Result.ACCEPTED, "already disarmed"
+        if not force and self.landed not in (Landed.ON_GROUND, Landed.UNDEFINED):
+            return Result.DENIED, "refusing to disarm in the air (use force)"
+        self.armed = False
+        self._plan = None
+        self._set_mode(Mode.HOLD)
+        self.events.append(Event("armed", False))
+        self.text("disarmed")
+        return Result.ACCEPTED, "disarmed"
+
+    def takeoff(self, t: float, s: VehicleState, alt: float | None = None) -> tuple[Result, str]:
+        if not self.armed:
+            return Result.DENIED, "takeoff: not armed"
+        alt = self.cfg.takeoff_alt if alt is None or not math.isfinite(alt) or alt <= 0 else alt
+        start = self._here(s)
+        target = (start[0], start[1], self.cfg.home[2] - alt)
+        d = abs(target[2] - start[2])
+        items = [LineItem(duration=_rest_time(d, self.cfg.climb_speed), to=target)]
+        self._start_plan(t, Mission(start, items, self._yaw_here(s)), Mode.TAKEOFF, seqs=[], lands=False)
+        return Result.ACCEPTED, f"taking off to {alt:.2f} m"
+
+    def start_mission(self, t: float, s: VehicleState, first: int | None = None) -> tuple[Result, str]:
+        if not self.armed:
+            return Result.DENIED, "mission: not armed"
+        if not self.plan_items:
+            return Result.DENIED, "mission: no mission uploaded"
+        first = self.current_seq if first is None else first
+        if not 0 <= first < len(self.plan_items):
+            return Result.DENIED, f"mission: no item {first}"
+        items = self.plan_items[first:]
+        start, yaw = self._here(s), self._yaw_here(s)
+        try:
+            mission = self.build_mission(items, start, yaw)
+        except ValueError as exc:
+            return Result.DENIED, f"mission: {exc}"
+        seqs = [it.seq for it in items]
+        lands = bool(getattr(mission.items[-1], "kind", "") == "land") if mission.items else False
+        needs_climb = self.landed in (Landed.ON_GROUND, Landed.UNDEFINED) and \
+            self.cfg.home[2] - start[2] < self.cfg.ground_alt and \
+            getattr(mission.items[0], "kind", "") != "takeoff"
+        if needs_climb:
+            target = (start[0], start[1], self.cfg.home[2] - self.cfg.takeoff_alt)
+            climb = LineItem(duration=_rest_time(abs(target[2] - start[2]), self.cfg.climb_speed), to=target)
+            mission = self.build_mission(items, target, yaw)
+            mission = Mission(start, [climb, *mission.items], yaw)
+            seqs = [-1, *seqs]          # the automatic climb is no mission item: nothing to report
+        self.mission_done = False
+        self._start_plan(t, mission, Mode.MISSION, seqs=seqs, lands=lands)
+        self._set_current(first)
+        return Result.ACCEPTED, "mission started"
+
+    def hold(self, t: float, s: VehicleState) -> tuple[Result, str]:
+        if not self.armed:
+            self._set_mode(Mode.HOLD)
+            return Result.ACCEPTED, "hold"
+        self._enter_hold(t, self._here(s), self._yaw_here(s))
+        return Result.ACCEPTED, "holding"
+
+    def land(self, t: float, s: VehicleState) -> tuple[Result, str]:
+        if not self.armed:
+            return Result.DENIED, "land: not armed"
+        start = self._here(s)
+        target = (start[0], start[1], self.cfg.home[2])
+        items = [LineItem(duration=_rest_time(abs(target[2] - start[2]), self.cfg.descent_speed), to=target)]
+        self._start_plan(t, Mission(start, items, self._yaw_here(s)), Mode.LAND, seqs=[], lands=True)
+        return Result.ACCEPTED, "landing"
+
+    def rtl(self, t: float, s: VehicleState) -> tuple[Result, str]:
+        if not self.armed:
+            return Result.DENIED, "RTL: not armed"
+        h = self.cfg.home
+        start = self._here(s)
+        z = min(start[2], h[2] - self.cfg.rtl_alt)
+        up = (start[0], start[1], z)
+        over = (h[0], h[1], z)
+        items = []
+        if abs(up[2] - start[2]) > 1e-3:
+            items.append(LineItem(duration=_rest_time(abs(up[2] - start[2]), self.cfg.climb_speed), to=up))
+        dist = math.dist(up, over)
+        if dist > 1e-3:
+            items.append(LineItem(duration=_rest_time(dist, self.cfg.cruise_speed), to=over))
+        items.append(LineItem(duration=_rest_time(abs(h[2] - z), self.cfg.descent_speed), to=(h[0], h[1], h[2])))
+        self._start_plan(t, Mission(start, items, self._yaw_here(s)), Mode.RTL, seqs=[], lands=True)
+        return Result.ACCEPTED, "returning to launch"
+
+    def set_current(self, seq: int) -> bool:
+        """DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT: takes effect at the next mission start."""
+        if not 0 <= seq < max(len(self.plan_items), 1):
+            return False
+        self._set_current(seq)
+        return True
+
+    def set_plan(self, items: list) -> None:
+        """A new mission was uploaded (atomically). A mission in flight keeps flying the old plan."""
+        self.plan_items = list(items)
+        if self.mode != Mode.MISSION:
+            self._set_current(0)
+
+    # ------------------------------------------------------------------ per step
+
+    def reference(self, t: float, s: VehicleState) -> Reference | None:
+        """The reference for this control step; None = motors off (disarmed) or idle on the ground."""
+        if not self.armed or self._plan is None:
+            return None
+        plan = self._plan
+        ref = plan.sample(t - self._plan_t0)
+        prev = self._last_ref
+        self._last_ref = ref
+        if self.mode == Mode.MISSION:
+            n = len(plan.items)
+            if prev is not None and ref.segment != prev.segment and 0 <= prev.segment < n:
+                done_seq = self._plan_seqs[prev.segment]
+                if done_seq >= 0:
+                    self.events.append(Event("reached", done_seq))
+                if ref.segment < n and self._plan_seqs[ref.segment] >= 0:
+                    self._set_current(self._plan_seqs[ref.segment])
+            if ref.segment >= n and not self._plan_lands:
+                self._complete_mission()
+                self._enter_hold(t, ref.p, ref.yaw)
+        elif self.mode == Mode.TAKEOFF and ref.segment >= len(plan.items):
+            self.text("takeoff complete")
+            self._enter_hold(t, ref.p, ref.yaw)
+        return ref
+
+    # ------------------------------------------------------------------ helpers
+
+    def _complete_mission(self) -> None:
+        if not self.mission_done:
+            self.mission_done = True
+            self.text("mission complete")
+            self.events.append(Event("mission_done", True))
+
+    def _start_plan(self, t: float, mission: Mission, mode: Mode, seqs: list[int], lands: bool) -> None:
+        self._plan, self._plan_t0, self._plan_seqs, self._plan_lands = mission, t, seqs, lands
+        self._last_ref = None
+        self._set_mode(mode)
+
+    def _enter_hold(self, t: float, p, yaw: float) -> None:
+        self._start_plan(t, Mission(tuple(p), [], yaw), Mode.HOLD, seqs=[], lands=False)
+
+    def _set_mode(self, mode: Mode) -> None:
+        if mode != self.mode:
+            self.mode = mode
+            self.events.append(Event("mode", mode))
+
+    def _set_current(self, seq: int) -> None:
+        if seq != self.current_seq:
+            self.current_seq = seq
+            self.events.append(Event("current", seq))
+
+    def _here(self, s: VehicleState):
+        """Where the next manoeuvre starts: the reference point in force (continuity), else the estimate."""
+        if self._last_ref is not None and self._plan is not None:
+            return self._last_ref.p
+        return s.p
+
+    def _yaw_here(self, s: VehicleState) -> float:
+        if self._last_ref is not None and self._plan is not None:
+            return self._last_ref.yaw
+        return self._yaw_of(s)
+
+    @staticmethod
+    def _yaw_of(s: VehicleState) -> float:
+        w, x, y, z = s.q
+        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
