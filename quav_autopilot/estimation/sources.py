@@ -67,13 +67,11 @@ def from_odometry(rec, t: float, stats: SourceStats) -> VehicleState | None:
 
 
 def from_ground_truth(rec, t: float, origin_lla: tuple[float, float, float], stats: SourceStats) -> VehicleState | None:
-    """HIL_STATE_QUATERNION (lat/lon degE7, alt mm, cm/s) -> state, positions projected about origin_lla."""
-    from math import cos, radians
-    lat0, lon0, alt0 = origin_lla
-    r = 6378137.0
-    n = radians(rec.lat * 1e-7 - lat0) * r
-    e = radians(rec.lon * 1e-7 - lon0) * r * cos(radians(lat0))
-    d = alt0 - rec.alt * 1e-3
+    """HIL_STATE_QUATERNION (lat/lon degE7, alt mm, cm/s) -> state, positions projected about origin_lla
+    with PX4's map projection (the one mission waypoints use)."""
+    from ..link.mission_encoding import ned_from_global
+    n, e = ned_from_global(rec.lat * 1e-7, rec.lon * 1e-7, origin_lla[:2])
+    d = origin_lla[2] - rec.alt * 1e-3
     return _checked(t, (n, e, d), (rec.vx * 0.01, rec.vy * 0.01, rec.vz * 0.01), tuple(rec.attitude_quaternion),
                     (rec.rollspeed, rec.pitchspeed, rec.yawspeed), stats)
 

@@ -1,0 +1,320 @@
+"""The plant's side of the HIL link (PX4 simulator protocol), sans I/O: bytes in, bytes out.
+
+One ``HilLink`` serves one Plant. Per physics step k the runner calls
+
+    data = link.sample()            # ONE datagram: the sensors and the truth at t_k
+    ... send it, wait ...
+    link.feed(datagram, source, awaiting_us=t_k)   # True: it held the actuator reply to sample k
+    link.advance()                  # release rule, then Plant.step(command) over [t_k, t_k+1]
+
+Outgoing (sysid = the vehicle's, compid 200 as Gazebo's mavlink interface; MAVLink 2, one
+datagram per step, frames concatenated in this order):
+
+  HIL_SENSOR (107)   every step. time_usec = simulated time since start [µs] (k·dt, strictly
+                     increasing from 0). fields_updated = ACCEL|GYRO (0x3F) on every sample,
+                     | MAG (0x1C0) when the magnetometer sampled (default 100 Hz),
+                     | BARO (0x1A00 = abs_pressure|pressure_alt|temperature) when the barometer
+                     sampled (default 50 Hz); values are held in between. id 0. See sensors.py.
+  ODOMETRY (331)     every step, the truth (mocap grade). frame_id MAV_FRAME_LOCAL_NED (1);
+                     x, y, z [m] NED; q (w, x, y, z) body→NED; rollspeed/pitchspeed/yawspeed
+                     [rad/s] body FRD. Velocity: per common.xml the twist is expressed in
+                     child_frame_id, so by default (sensors ``odometry.velocity_frame =
+                     "local_ned"``) child_frame_id = MAV_FRAME_LOCAL_NED (1) and vx, vy, vz are
+                     NED [m/s] (PX4 reads child LOCAL_NED as a NED velocity); "body_frd" sends
+                     child_frame_id MAV_FRAME_BODY_FRD (12) with R^T v. Covariances NaN-first
+                     (unknown), reset_counter 0, estimator_type MAV_ESTIMATOR_TYPE_MOCAP (6),
+                     quality 100.
+  HIL_GPS (113)      default 10 Hz: time_usec = simulated time [µs], fix, lat/lon [degE7],
+                     alt [mm AMSL], eph/epv, vel/vn/ve/vd [cm/s], cog [cdeg] (65535 at rest),
+                     satellites; id 0, yaw 0 (none).
+  HIL_STATE_QUATERNION (115)  default 200 Hz, the ground truth as PX4 takes it: attitude
+                     quaternion, body rates, lat/lon [degE7], alt [mm AMSL], vx/vy/vz [cm/s] NED,
+                     ind/true airspeed = |v| [cm/s] (no wind), x/y/zacc [mG] = the ideal
+                     accelerometer (body specific force, (0, 0, -1000) at rest).
+
+Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
+
+  HIL_ACTUATOR_CONTROLS (93)  controls[0..3] = motors 1..4, normalised u in [0, 1] →
+                     w = u · omega_max (rotors.omega_from_command). A message with a NaN/inf or
+                     out-of-range control among the four is counted (``bad_controls``) and the
+                     previous command is kept (its mode is ignored too), but it still answers the
+                     sample. mode bit 128 SAFETY_ARMED: disarmed ⇒ rotors commanded to 0 (as
+                     Gazebo's plugin does); bit 4 AUTO_ENABLED. flags bit 0 LOCKSTEP.
+  HEARTBEAT (0)      the autopilot's kick: its source address becomes the peer.
+
+Lockstep matching (``awaiting_us`` = time_usec of the sample sent last): a message with the
+LOCKSTEP flag answers that sample when its time_usec equals it (PX4 stamps the sensor time it
+computed from); an earlier time_usec is a late duplicate (e.g. a second answer to the re-sent
+sample 0) and is dropped as ``stale_reply``; a later one is accepted but counted
+(``time_ahead``). Without the flag, the first actuator message after the sample is its answer.
+``awaiting_us=None`` (free-running): every valid message is applied at once.
+
+Release rule: a held plant (the paper's start) is released by ``advance()`` when the latest
+accepted actuator message has both SAFETY_ARMED and AUTO_ENABLED (the autopilot armed and started
+the mission); the scenario's wrench counts from there (wrench.py).
+
+Nothing here raises on input: garbage, bad CRC, wrong sysid, unknown messages are counted by
+reason (``counts()``).
+"""
+from __future__ import annotations
+
+import math
+import struct
+
+from quav_wire.codec import (COVARIANCE_UNKNOWN, MSG_ID_HEARTBEAT, MSG_ID_HIL_ACTUATOR_CONTROLS,
+                             Encoder)
+from quav_wire.framing import FrameParser
+
+from .dynamics import Plant
+from .sensors import SensorSuite, specific_force_body
+
+__all__ = ["HilLink", "HilCounters", "PLANT_COMPID", "MAV_MODE_FLAG_SAFETY_ARMED",
+           "MAV_MODE_FLAG_AUTO_ENABLED", "HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP",
+           "MAV_FRAME_LOCAL_NED", "MAV_FRAME_BODY_FRD", "MAV_ESTIMATOR_TYPE_MOCAP"]
+
+PLANT_COMPID = 200
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_AUTO_ENABLED = 4
+HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP = 1
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_BODY_FRD = 12
+MAV_ESTIMATOR_TYPE_MOCAP = 6
+_ONE_G = 9.80665
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+_F32_MAX = 3.4e38
+
+
+class HilCounters:
+    """What the link received and why it dropped things (plain ints)."""
+
+    __slots__ = ("datagrams", "actuator", "heartbeat", "replies", "applied", "wrong_sysid",
+                 "ignored_msgid", "bad_controls", "stale_reply", "time_ahead", "empty_datagram",
+                 "samples", "encode_fallback")
+
+    def __init__(self) -> None:
+        for name in self.__slots__:
+            setattr(self, name, 0)
+
+    def as_dict(self) -> dict[str, int]:
+        return {name: getattr(self, name) for name in self.__slots__}
+
+
+class HilLink:
+    """See the module doc. plant: the Plant (its t0 must be 0); sensors: a SensorSuite;
+    sysid: the vehicle's system id (instance + 1), used for sending and expected from the
+    autopilot unless ``autopilot_sysid`` says otherwise; stream: parse a byte stream (TCP)."""
+
+    def __init__(self, plant: Plant, sensors: SensorSuite | None = None, *, sysid: int = 1,
+                 compid: int = PLANT_COMPID, autopilot_sysid: int | None = None,
+                 stream: bool = False) -> None:
+        dt_us = plant.dt * 1e6
+        if abs(dt_us - round(dt_us)) > 1e-6 or round(dt_us) < 1:
+            raise ValueError(f"the physics step must be a whole number of microseconds, got {plant.dt!r} s")
+        if abs(plant.t - plant.step_count * plant.dt) > 1e-9:
+            raise ValueError("the plant's time must start at 0 (t0 = 0): time_usec is k * dt")
+        self.plant = plant
+        self.sensors = sensors if sensors is not None else SensorSuite()
+        self.dt_us = int(round(dt_us))
+        self.sysid = int(sysid)
+        self.autopilot_sysid = self.sysid if autopilot_sysid is None else int(autopilot_sysid)
+        self.encoder = Encoder(self.sysid, compid)
+        self.parser = FrameParser(stream=stream)
+        self.counters = self._counts = HilCounters()
+        v = plant.vehicle
+        self._ct, self._m, self._g = v.c_t, v.mass, v.g
+        self._omega_max = plant.rotors.omega_max   # w = u * omega_max (rotors.omega_from_command)
+        self._body_vel = self.sensors.odometry_velocity_frame == "body_frd"
+        self._child = MAV_FRAME_BODY_FRD if self._body_vel else MAV_FRAME_LOCAL_NED
+        # state of the incoming side
+        self.peer = None                    # source of the last valid autopilot message
+        self.valid_messages = 0             # valid HEARTBEAT / HIL_ACTUATOR_CONTROLS so far
+        self.omega_wire: tuple = _ZERO4     # rotor speeds [rad/s] of the last valid controls
+        self.mode = 0
+        self.armed = False
+        self.auto_enabled = False
+        self.autopilot_lockstep: bool | None = None
+        self.last_reply_time_us: int | None = None
+        self.last_heartbeat = None
+        self.released_at_us: int | None = None
+
+    # ------------------------------------------------------------------ outgoing
+
+    @property
+    def time_us(self) -> int:
+        """time_usec of the sample the plant is at now."""
+        return self.plant.step_count * self.dt_us
+
+    def sample(self) -> bytes:
+        """The datagram of the current step: HIL_SENSOR + ODOMETRY [+ HIL_GPS] [+ HIL_STATE_QUATERNION]."""
+        p = self.plant
+        x = p.state
+        t_us = p.step_count * self.dt_us
+        sf = specific_force_body(x, p.rotor_speeds, p.held or p.on_ground,
+                                 p.external_force_world if p.wrench_active else None,
+                                 self._ct, self._m, self._g)
+        sensors = self.sensors
+        hs = sensors.hil_sensor(t_us, x, sf)
+        gps = sensors.gps(t_us, x)
+        gt = sensors.ground_truth_due(t_us)
+        self._counts.samples += 1
+        try:
+            return self._encode(t_us, x, sf, hs, gps, gt)
+        except (struct.error, OverflowError, ValueError):
+            # a float beyond float32 range (a diverged state): clamp everything and send anyway
+            self._counts.encode_fallback += 1
+            return self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+
+    def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool) -> bytes:
+        enc = self.encoder
+        out = enc.hil_sensor(t_us, *hs, 0)
+        if self.sensors.odometry_on:
+            if self._body_vel:
+                vx, vy, vz = _rotate_to_body(x, x[3], x[4], x[5])
+            else:
+                vx, vy, vz = x[3], x[4], x[5]
+            out += enc.odometry(t_us, MAV_FRAME_LOCAL_NED, self._child, x[0], x[1], x[2], x[6:10],
+                                vx, vy, vz, x[10], x[11], x[12], COVARIANCE_UNKNOWN,
+                                COVARIANCE_UNKNOWN, 0, MAV_ESTIMATOR_TYPE_MOCAP, 100)
+        if gps is not None:
+            out += enc.hil_gps(t_us, *gps, 0, 0)
+        if gt:
+            out += self._ground_truth(t_us, x, sf)
+        return out
+
+    def _ground_truth(self, t_us: int, x: tuple, sf: tuple) -> bytes:
+        lat, lon, alt = self.sensors.geodetic_e7(x[0], x[1], x[2])
+        vx, vy, vz = x[3], x[4], x[5]
+        speed = _clamp(math.sqrt(vx * vx + vy * vy + vz * vz) * 100.0, 0, 65535)
+        k = 1000.0 / _ONE_G
+        return self.encoder.hil_state_quaternion(
+            t_us, x[6:10], x[10], x[11], x[12], lat, lon, alt,
+            _clamp(vx * 100.0, -32767, 32767), _clamp(vy * 100.0, -32767, 32767),
+            _clamp(vz * 100.0, -32767, 32767), speed, speed,
+            _clamp(sf[0] * k, -32767, 32767), _clamp(sf[1] * k, -32767, 32767),
+            _clamp(sf[2] * k, -32767, 32767))
+
+    # ------------------------------------------------------------------ incoming
+
+    def feed(self, data: bytes, source=None, awaiting_us: int | None = None) -> bool:
+        """Take one received datagram (or stream chunk). True if it held an accepted actuator
+        message (the reply to the sample of time ``awaiting_us``; any, when None)."""
+        c = self._counts
+        c.datagrams += 1
+        frames = self.parser.feed(data)
+        if not frames:
+            c.empty_datagram += 1
+            return False
+        got = False
+        valid = False
+        ap = self.autopilot_sysid
+        for f in frames:
+            if f.sysid != ap:
+                c.wrong_sysid += 1
+                continue
+            mid = f.msgid
+            if mid == MSG_ID_HIL_ACTUATOR_CONTROLS:
+                valid = True
+                c.actuator += 1
+                if self._take_actuator(f.msg, awaiting_us):
+                    got = True
+            elif mid == MSG_ID_HEARTBEAT:
+                valid = True
+                c.heartbeat += 1
+                self.last_heartbeat = f.msg
+            else:
+                c.ignored_msgid += 1
+        if valid:
+            self.valid_messages += 1
+            if source is not None:
+                self.peer = source
+        if got:
+            c.replies += 1
+        return got
+
+    def _take_actuator(self, m, awaiting_us: int | None) -> bool:
+        c = self._counts
+        lockstep = m.flags & HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+        if awaiting_us is not None and lockstep:
+            t = m.time_usec
+            if t < awaiting_us:
+                c.stale_reply += 1
+                return False
+            if t > awaiting_us:
+                c.time_ahead += 1
+        self.autopilot_lockstep = bool(lockstep)
+        self.last_reply_time_us = m.time_usec
+        u = m.controls
+        u0, u1, u2, u3 = u[0], u[1], u[2], u[3]
+        if not (0.0 <= u0 <= 1.0 and 0.0 <= u1 <= 1.0 and 0.0 <= u2 <= 1.0 and 0.0 <= u3 <= 1.0):
+            c.bad_controls += 1            # NaN, inf or out of range: keep the previous command
+            return True
+        # rotors.omega_from_command(u) = u * omega_max for u in [0, 1] (checked above), inlined
+        w = self._omega_max
+        self.omega_wire = (u0 * w, u1 * w, u2 * w, u3 * w)
+        mode = m.mode
+        self.mode = mode
+        self.armed = bool(mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        self.auto_enabled = bool(mode & MAV_MODE_FLAG_AUTO_ENABLED)
+        c.applied += 1
+        return True
+
+    # ------------------------------------------------------------------ stepping
+
+    @property
+    def omega_cmd(self) -> tuple:
+        """The rotor command [rad/s] the next step applies (zero while disarmed)."""
+        return self.omega_wire if self.armed else _ZERO4
+
+    @property
+    def release_due(self) -> bool:
+        return self.plant.held and self.armed and self.auto_enabled
+
+    def advance(self) -> bool:
+        """Release rule, then one plant step under the held command. True if it released."""
+        p = self.plant
+        released = False
+        if p.held and self.armed and self.auto_enabled:
+            p.release()
+            self.released_at_us = p.step_count * self.dt_us
+            released = True
+        p.step(self.omega_wire if self.armed else _ZERO4)
+        return released
+
+    # ------------------------------------------------------------------ stats
+
+    def counts(self) -> dict:
+        """{"received": {...}, "dropped": {...}} for logs and the STATS line."""
+        c = self._counts
+        ps = self.parser.stats
+        received = {"datagrams": c.datagrams, "frames": ps.frames, "actuator": c.actuator,
+                    "heartbeat": c.heartbeat, "replies": c.replies, "applied": c.applied}
+        dropped = {"bad_crc": ps.bad_crc, "bad_length": ps.bad_length, "bad_layout": ps.bad_layout,
+                   "truncated": ps.truncated, "garbage_bytes": ps.garbage_bytes,
+                   "empty_datagram": c.empty_datagram, "wrong_sysid": c.wrong_sysid,
+                   "ignored_msgid": c.ignored_msgid, "bad_controls": c.bad_controls,
+                   "stale_reply": c.stale_reply}
+        return {"received": received, "dropped": dropped,
+                "notes": {"time_ahead": c.time_ahead, "seq_lost": ps.seq_lost,
+                          "encode_fallback": c.encode_fallback}}
+
+
+def _rotate_to_body(x: tuple, a: float, b: float, c: float) -> tuple[float, float, float]:
+    w, qx, qy, qz = x[6], x[7], x[8], x[9]
+    return ((1.0 - 2.0 * (qy * qy + qz * qz)) * a + 2.0 * (qx * qy + w * qz) * b + 2.0 * (qx * qz - w * qy) * c,
+            2.0 * (qx * qy - w * qz) * a + (1.0 - 2.0 * (qx * qx + qz * qz)) * b + 2.0 * (qy * qz + w * qx) * c,
+            2.0 * (qx * qz + w * qy) * a + 2.0 * (qy * qz - w * qx) * b + (1.0 - 2.0 * (qx * qx + qy * qy)) * c)
+
+
+def _clamp(v: float, lo: int, hi: int) -> int:
+    if v != v:
+        return 0
+    if v <= lo:
+        return lo
+    if v >= hi:
+        return hi
+    return int(round(v))
+
+
+def _finite(values: tuple) -> tuple:
+    """Floats limited to ±float32 max (NaN kept: it packs)."""
+    return tuple(v if v != v else max(-_F32_MAX, min(_F32_MAX, v)) for v in values)
