@@ -54,6 +54,26 @@ def cmd_paper_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from .sitl import SitlOptions, fly as fly_sitl
+    from .summary_format import format_summary
+
+    o = SitlOptions(scenario=args.scenario, transport=args.transport, lockstep=not args.no_lockstep,
+                    speed=args.speed if args.speed is not None else (0.0 if not args.no_lockstep else 1.0),
+                    inertia=args.inertia, out=args.out, instance=args.instance, free_ports=args.free_ports,
+                    controller_set=_parse_set(args.set), log_rate=args.log_rate if args.log_rate is not None else 100.0,
+                    quiet=args.json)
+    status, summary = fly_sitl(o)
+    if args.json:
+        print(json.dumps(summary))
+    elif "peak" in summary:
+        print(format_summary(summary))
+        print(f"logs: {o.out}/autopilot.mcap, {o.out}/plant.mcap; summary: {o.out}/summary.json")
+    else:
+        print(f"quav-sitl: the flight produced no summary ({summary.get('error', 'see the logs in ' + o.out)})")
+    return status
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quav-sitl", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -67,6 +87,19 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--set", action="append", metavar="NAME=VALUE",
                      help="controller setting, e.g. --set estimator.feedback=true --set inner.epsilon=[1,1,1]")
     off.set_defaults(func=cmd_offline)
+    run = sub.add_parser("run", help="fly the paper mission with the plant and the autopilot as two MAVLink processes")
+    run.add_argument("--scenario", default="S1", help="S1..S5, ground, or a scenario file (default S1)")
+    run.add_argument("--transport", default="udp", choices=("udp", "zenoh"))
+    run.add_argument("--speed", type=float, help="pacing: 0 = as fast as possible (lockstep default), 1 = real time")
+    run.add_argument("--no-lockstep", action="store_true", help="both processes on their own clocks (speed 1)")
+    run.add_argument("--inertia", default="as-simulated", choices=("table", "as-simulated"))
+    run.add_argument("--out", default="runs/latest", help="directory for the logs and summary.json")
+    run.add_argument("--instance", type=int, default=0, help="vehicle instance (ports and sysid offset)")
+    run.add_argument("--free-ports", action="store_true", help="use free loopback ports (for tests)")
+    run.add_argument("--log-rate", type=float, help="Hz of the state/control log channels (default 100; the summary is always full rate)")
+    run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    run.add_argument("--set", action="append", metavar="NAME=VALUE", help="controller setting")
+    run.set_defaults(func=cmd_run)
     tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")
     tab.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay")
     tab.set_defaults(func=cmd_paper_table)

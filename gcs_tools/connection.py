@@ -1,0 +1,243 @@
+"""A ground station's MAVLink connection to one vehicle, on the vehicle's clock.
+
+The vehicle sends telemetry to our UDP port (like QGroundControl's 14550); we learn its address from
+its first datagram and answer there. Every wait is bounded in the vehicle's time (time_boot_ms of its
+messages: simulated time in lockstep), so a test or a script behaves the same at any speed factor; a
+wall-clock cap only guards against a vehicle that has stopped talking altogether.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+from typing import Callable, Iterable
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from quav_autopilot.link.mission_items import MissionItem  # noqa: E402
+from quav_autopilot.link.modes import Mode, encode as encode_mode  # noqa: E402
+
+from .mission_client import MissionClient  # noqa: E402
+
+GCS_SYSID, GCS_COMPID = 255, 190
+MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
+                    5: "IN_PROGRESS", 6: "CANCELLED"}
+
+
+class LinkLost(RuntimeError):
+    """The vehicle sent nothing for the wall-clock cap."""
+
+
+class CommandFailed(RuntimeError):
+    def __init__(self, command: int, result: int | None, text: str = ""):
+        self.command, self.result = command, result
+        name = "no answer" if result is None else MAV_RESULT_NAMES.get(result, str(result))
+        super().__init__(f"command {command}: {name}" + (f" ({text})" if text else ""))
+
+
+class VehicleConnection:
+    def __init__(self, listen: tuple[str, int] = ("127.0.0.1", 14550), target_system: int = 1,
+                 target_component: int = 1, sysid: int = GCS_SYSID, compid: int = GCS_COMPID,
+                 silence_cap_s: float = 30.0):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(listen)
+        self.sock.settimeout(0.05)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.target = (target_system, target_component)
+        self.vehicle_addr: tuple[str, int] | None = None
+        self.silence_cap_s = silence_cap_s
+        self.vehicle_time = 0.0          # s, from the vehicle's time_boot_ms
+        self.heartbeat = None
+        self.latest: dict[str, object] = {}
+        self.texts: list[tuple[float, int, str]] = []
+        self.reached: list[int] = []
+        self.acks: list = []
+        self._listeners: list[Callable] = []
+        self._last_rx = time.monotonic()
+        self.check: Callable[[], str | None] | None = None   # returns a reason to give up (e.g. a dead process)
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------------ receive
+
+    def pump(self, wall_timeout: float = 0.05) -> list:
+        """Receive what is waiting (up to wall_timeout for the first datagram); returns the messages."""
+        out = []
+        self.sock.settimeout(wall_timeout)
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (socket.timeout, BlockingIOError):
+                break
+            self.sock.settimeout(0.0)
+            self._last_rx = time.monotonic()
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
+                continue
+            for m in msgs:
+                if m.get_type() == "BAD_DATA" or m.get_srcSystem() != self.target[0]:
+                    continue
+                if self.vehicle_addr is None or m.get_type() == "HEARTBEAT":
+                    self.vehicle_addr = addr
+                self._take(m)
+                out.append(m)
+        if self.check is not None:
+            reason = self.check()
+            if reason:
+                raise LinkLost(reason)
+        if time.monotonic() - self._last_rx > self.silence_cap_s:
+            raise LinkLost(f"no MAVLink from system {self.target[0]} for {self.silence_cap_s:.0f} s")
+        return out
+
+    def _take(self, m) -> None:
+        kind = m.get_type()
+        tb = getattr(m, "time_boot_ms", None)
+        if tb is not None:
+            self.vehicle_time = max(self.vehicle_time, tb * 1e-3)
+        self.latest[kind] = m
+        if kind == "HEARTBEAT":
+            self.heartbeat = m
+        elif kind == "STATUSTEXT":
+            self.texts.append((self.vehicle_time, m.severity, m.text))
+        elif kind == "MISSION_ITEM_REACHED":
+            self.reached.append(m.seq)
+        elif kind == "COMMAND_ACK":
+            self.acks.append(m)
+        for fn in self._listeners:
+            fn(m)
+
+    def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Pump until predicate() holds or timeout_s of vehicle time passes."""
+        self.pump(0.0)
+        deadline = self.vehicle_time + timeout_s
+        while not predicate():
+            if self.vehicle_time > deadline:
+                return False
+            self.pump(0.05)
+        return True
+
+    def wait_heartbeat(self, wall_timeout: float = 30.0) -> bool:
+        """The first heartbeat (the vehicle's clock may not run yet, so this one waits on wall time)."""
+        end = time.monotonic() + wall_timeout
+        while self.heartbeat is None and time.monotonic() < end:
+            try:
+                self.pump(0.1)
+            except LinkLost:
+                return False
+        return self.heartbeat is not None
+
+    # ------------------------------------------------------------------ send
+
+    def send(self, msg) -> None:
+        if self.vehicle_addr is None:
+            raise LinkLost("the vehicle has not been heard yet")
+        self.sock.sendto(msg.pack(self.mav), self.vehicle_addr)
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def command(self, command: int, params: Iterable[float] = (), timeout_s: float = 1.0, retries: int = 3) -> int:
+        """COMMAND_LONG with retransmission (confirmation counts up); returns the MAV_RESULT."""
+        p = (list(params) + [0.0] * 7)[:7]
+        for confirmation in range(retries + 1):
+            self.acks.clear()
+            self.send(self.mav.command_long_encode(*self.target, command, confirmation, *p))
+            got = self.wait(lambda: any(a.command == command for a in self.acks), timeout_s)
+            if got:
+                ack = next(a for a in self.acks if a.command == command)
+                if ack.result != 5:          # IN_PROGRESS: keep waiting for the final answer
+                    return ack.result
+        raise CommandFailed(command, None)
+
+    def _require(self, command: int, params, what: str) -> None:
+        before = len(self.texts)
+        result = self.command(command, params)
+        if result != 0:
+            text = "; ".join(t for _, _, t in self.texts[before:])
+            raise CommandFailed(command, result, text or what)
+
+    # ------------------------------------------------------------------ vehicle actions
+
+    def arm(self, force: bool = False) -> None:
+        self._require(400, (1.0, 21196.0 if force else 0.0), "arm")
+
+    def disarm(self, force: bool = False) -> None:
+        self._require(400, (0.0, 21196.0 if force else 0.0), "disarm")
+
+    def takeoff(self, altitude: float | None = None) -> None:
+        self._require(22, (0, 0, 0, float("nan"), float("nan"), float("nan"),
+                           float("nan") if altitude is None else altitude), "takeoff")
+
+    def set_mode(self, mode: Mode) -> None:
+        base, custom = encode_mode(mode)
+        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+        self._require(176, (float(base), float(main), float(sub)), f"mode {mode.name}")
+
+    def start_mission(self, first: int = 0) -> None:
+        self._require(300, (float(first), 0.0), "mission start")
+
+    def land(self) -> None:
+        self._require(21, (), "land")
+
+    def rtl(self) -> None:
+        self._require(20, (), "return to launch")
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.heartbeat and self.heartbeat.base_mode & 128)
+
+    # ------------------------------------------------------------------ missions
+
+    def _transfer(self, client: MissionClient, start: Callable[[float], list], timeout_s: float) -> MissionClient:
+        self.pump(0.0)
+        for m in start(self.vehicle_time):
+            self.send(m)
+        deadline = self.vehicle_time + timeout_s
+        while not client.done:
+            for m in self.pump(0.02):
+                for out in client.handle(m, self.vehicle_time):
+                    self.send(out)
+            for out in client.tick(self.vehicle_time):
+                self.send(out)
+            if self.vehicle_time > deadline and not client.done:
+                client.cancel()
+                break
+        return client
+
+    def upload_mission(self, items: list[MissionItem], mission_type: int = 0, timeout_s: float = 30.0) -> None:
+        client = MissionClient(self.mav.srcSystem, self.mav.srcComponent, mav=self.mav)
+        self._transfer(client, lambda now: client.start_upload(items, self.target, now, mission_type), timeout_s)
+        if not client.ok:
+            raise RuntimeError(f"mission upload failed: {client.error or client.code}")
+
+    def download_mission(self, mission_type: int = 0, timeout_s: float = 30.0) -> list[MissionItem]:
+        client = MissionClient(self.mav.srcSystem, self.mav.srcComponent, mav=self.mav)
+        self._transfer(client, lambda now: client.start_download(self.target, now, mission_type), timeout_s)
+        if not client.ok:
+            raise RuntimeError(f"mission download failed: {client.error or client.code}")
+        return list(client.items)
+
+    def clear_mission(self, mission_type: int = 0, timeout_s: float = 10.0) -> None:
+        client = MissionClient(self.mav.srcSystem, self.mav.srcComponent, mav=self.mav)
+        self._transfer(client, lambda now: client.start_clear(self.target, now, mission_type), timeout_s)
+        if not client.ok:
+            raise RuntimeError(f"mission clear failed: {client.error or client.code}")
+
+    def mission_complete(self) -> bool:
+        """MISSION_CURRENT says COMPLETE (mission_state 5), or the vehicle said so in a STATUSTEXT."""
+        mc = self.latest.get("MISSION_CURRENT")
+        if mc is not None and getattr(mc, "mission_state", 0) == 5:
+            return True
+        return any("mission complete" in t for _, _, t in self.texts)

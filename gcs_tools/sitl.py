@@ -1,0 +1,222 @@
+"""The SITL orchestrator: start the plant and the autopilot as two processes, fly the paper mission over
+MAVLink like a ground station, stop both cleanly, and summarise the flight.
+
+Steps: start `quav-plant` and `quav-autopilot` (own ports), wait for the vehicle's heartbeat, upload the
+mission, arm, start it, wait (in the vehicle's time) for the end, stop the autopilot then the plant by
+PID (SIGTERM, then SIGKILL after a grace period), and collect the autopilot's mission summary. The
+result has the offline summary's shape plus "transport", "sim_s" and "wall_s" of the flight itself.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from quav_sitl_plant.scenario import load_scenario
+from quav_wire.transport import free_port
+
+from .connection import CommandFailed, LinkLost, VehicleConnection
+
+
+@dataclass
+class SitlOptions:
+    scenario: str = "S1"
+    transport: str = "udp"
+    lockstep: bool = True
+    speed: float = 0.0                  # 0 = as fast as possible (lockstep only)
+    inertia: str = "as-simulated"
+    out: str = "runs/latest"
+    instance: int = 0
+    free_ports: bool = False            # pick free loopback ports (tests) instead of the instance's defaults
+    controller_set: dict = field(default_factory=dict)
+    autopilot_args: list = field(default_factory=list)
+    plant_args: list = field(default_factory=list)
+    log_rate: float | None = 100.0           # Hz of the logs' full-state channels (the summary is full rate)
+    mission_timeout_s: float | None = None   # vehicle seconds after the start (default: mission + 60 s)
+    quiet: bool = False
+    ports: "Ports | None" = None             # explicit ports (tests that talk to the processes themselves)
+    during_flight: "object | None" = None    # called with the VehicleConnection while the mission flies
+
+
+@dataclass
+class Ports:
+    plant: int
+    zenoh: int
+    gcs_vehicle: int
+    gcs_listen: int
+    hil_autopilot: int = 0      # the autopilot's own HIL port (0: any free one)
+
+
+def _ports(o: SitlOptions) -> Ports:
+    n = o.instance
+    if o.ports is not None:
+        return o.ports
+    if o.free_ports:
+        return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"))
+    return Ports(14600 + n, 7447 + n, 18570 + n, 14540 + n)
+
+
+def _bin(name: str) -> list[str]:
+    exe = Path(sys.executable).with_name(name)
+    return [str(exe)] if exe.exists() else [sys.executable, "-m",
+                                             {"quav-plant": "quav_sitl_plant.cli",
+                                              "quav-autopilot": "quav_autopilot.cli"}[name]]
+
+
+class Process:
+    """A child process we started and will stop (by PID) and wait for."""
+
+    def __init__(self, name: str, argv: list[str], log_path: Path):
+        self.name = name
+        self.log_path = log_path
+        self.log = open(log_path, "w")
+        self.proc = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, grace_s: float = 10.0) -> int:
+        if self.alive():
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(grace_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+    def tagged(self, tag: str):
+        for line in reversed(self.output().splitlines()):
+            if line.startswith(tag + " "):
+                try:
+                    return json.loads(line[len(tag) + 1:])
+                except json.JSONDecodeError:
+                    return None
+        return None
+
+
+class SitlError(RuntimeError):
+    pass
+
+
+def fly(o: SitlOptions) -> tuple[int, dict]:
+    """Fly one SITL run; returns (exit status, summary). Status 0 only when the mission completed."""
+    sc = load_scenario(o.scenario)
+    out = Path(o.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ports = _ports(o)
+    say = (lambda *a: None) if o.quiet else (lambda *a: print("quav-sitl:", *a, flush=True))
+    plant_argv = _bin("quav-plant") + [
+        "--scenario", o.scenario, "--inertia", o.inertia, "--transport", o.transport,
+        "--speed", str(o.speed if o.lockstep else max(o.speed, 1.0)), "--out", str(out / "plant.mcap"),
+        "--instance", str(o.instance), "--timeout", "30"]
+    plant_argv += ["--port", str(ports.plant)] if o.transport == "udp" else \
+        ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"]
+    plant_argv += [] if o.lockstep else ["--no-lockstep"]
+    if o.log_rate:
+        plant_argv += ["--log-rate", str(o.log_rate)]
+    plant_argv += list(o.plant_args)
+    ap_argv = _bin("quav-autopilot") + [
+        "--instance", str(o.instance), "--transport", o.transport, "--inertia", o.inertia,
+        "--gcs-port", str(ports.gcs_vehicle), "--gcs-remote", f"127.0.0.1:{ports.gcs_listen}",
+        "--out", str(out / "autopilot.mcap"), "--silence-timeout", "30", "--hil-port", str(ports.hil_autopilot)]
+    if not o.free_ports:
+        ap_argv += ["--gcs-remote", "127.0.0.1:14550"]
+    ap_argv += ["--plant-port", str(ports.plant)] if o.transport == "udp" else \
+        ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"]
+    ap_argv += [] if o.lockstep else ["--no-lockstep"]
+    if o.log_rate is not None:
+        ap_argv += ["--log-rate", str(o.log_rate)]
+    for key, value in {**sc.autopilot, **o.controller_set}.items():
+        ap_argv += ["--set", f"{key}={json.dumps(value)}"]
+    ap_argv += list(o.autopilot_args)
+
+    from quav_autopilot.guidance import paper_mission
+    from .mission_files import mission_items
+    items = mission_items("ground" if sc.start == "ground" else "paper")
+    mission = paper_mission()
+    timeout = o.mission_timeout_s or (mission.duration + 60.0)
+
+    summary: dict = {"scenario": sc.name, "inertia": o.inertia, "transport": o.transport,
+                     "lockstep": o.lockstep, "speed": o.speed}
+    wall0 = time.monotonic()
+    plant = Process("plant", plant_argv, out / "plant.log")
+    ap = Process("autopilot", ap_argv, out / "autopilot.log")
+    status = 1
+    completed = False
+    try:
+        with VehicleConnection(("127.0.0.1", ports.gcs_listen), target_system=o.instance + 1) as v:
+            v.check = lambda: next((f"the {p.name} exited early with status {p.proc.returncode} "
+                                    f"(see {p.log_path})" for p in (plant, ap) if not p.alive()), None)
+            if not v.wait_heartbeat(30.0):
+                raise SitlError("no heartbeat from the autopilot within 30 s (see autopilot.log)")
+            t_ready = time.monotonic() - wall0
+            say(f"vehicle up after {t_ready:.2f} s (plant pid {plant.pid}, autopilot pid {ap.pid})")
+            v.upload_mission(items)
+            say(f"mission uploaded: {len(items)} items")
+            if not v.wait(lambda: "LOCAL_POSITION_NED" in v.latest, 10.0):
+                raise SitlError("no position from the vehicle")
+            _arm(v, say)
+            wall_start, sim_start = time.monotonic(), v.vehicle_time
+            v.start_mission(0)
+            say(f"mission started at vehicle time {sim_start:.3f} s")
+            finished = (lambda: v.mission_complete() and not v.armed) if sc.start == "ground" else v.mission_complete
+            if o.during_flight is not None:
+                o.during_flight(v)
+            done = v.wait(finished, timeout)
+            sim_s, wall_s = v.vehicle_time - sim_start, time.monotonic() - wall_start
+            completed = bool(done)
+            summary.update(sim_s=round(sim_s, 3), wall_s=round(wall_s, 3),
+                           real_time_factor=round(sim_s / wall_s, 2) if wall_s > 0 else None,
+                           ready_s=round(t_ready, 3))
+            say(("mission complete" if completed else "mission did NOT complete")
+                + f": {sim_s:.1f} s simulated in {wall_s:.1f} s wall")
+            status = 0 if completed else 1
+    except (SitlError, LinkLost, CommandFailed, RuntimeError) as exc:
+        say(f"error: {exc}")
+        summary["error"] = str(exc)
+        status = 1
+    finally:
+        ap_code = ap.stop()
+        plant_code = plant.stop()
+    ap_summary = ap.tagged("AUTOPILOT SUMMARY")
+    summary["autopilot_exit"] = ap_code
+    summary["plant_exit"] = plant_code
+    summary["plant_stats"] = plant.tagged("PLANT STATS")
+    summary["autopilot_stats"] = ap.tagged("AUTOPILOT STATS")
+    if ap_summary:
+        flight = {k: summary[k] for k in ("sim_s", "wall_s") if k in summary}
+        summary.update(ap_summary)
+        summary.update(flight)
+    summary["completed"] = completed
+    if ap_code not in (0, None) or plant_code not in (0, None):
+        status = status or 1
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return status, summary
+
+
+def _arm(v: VehicleConnection, say) -> None:
+    """Arm, retrying while the vehicle is not ready yet (pre-arm checks), for up to 5 s vehicle time."""
+    deadline = v.vehicle_time + 5.0
+    while True:
+        try:
+            v.arm()
+            return
+        except CommandFailed as exc:
+            if v.vehicle_time > deadline:
+                raise
+            say(f"arming refused ({exc}); retrying")
+            v.wait(lambda: False, 0.5)
