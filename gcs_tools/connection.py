@@ -18,6 +18,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from quav_autopilot.link.mission_items import MissionItem  # noqa: E402
 from quav_autopilot.link.modes import Mode, encode as encode_mode  # noqa: E402
 
+from quav_wire.codec import pymavlink_crc_table  # noqa: E402
+from quav_wire.framing import FrameParser  # noqa: E402
+
 from .mission_client import MissionClient  # noqa: E402
 
 GCS_SYSID, GCS_COMPID = 255, 190
@@ -44,7 +47,7 @@ class VehicleConnection:
         self.sock.bind(listen)
         self.sock.settimeout(0.05)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-        self.mav.robust_parsing = True
+        self.frames = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
         self.target = (target_system, target_component)
         self.vehicle_addr: tuple[str, int] | None = None
         self.silence_cap_s = silence_cap_s
@@ -84,12 +87,12 @@ class VehicleConnection:
                 break
             self.sock.settimeout(0.0)
             self._last_rx = time.monotonic()
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
-                continue
-            for m in msgs:
-                if m.get_type() == "BAD_DATA" or m.get_srcSystem() != self.target[0]:
+            for frame in self.frames.feed(data):       # per datagram: garbage never swallows the next
+                if frame.sysid != self.target[0]:
+                    continue
+                try:
+                    m = self.mav.decode(bytearray(frame.raw))
+                except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
                     continue
                 if self.vehicle_addr is None or m.get_type() == "HEARTBEAT":
                     self.vehicle_addr = addr

@@ -62,7 +62,9 @@ class Autopilot:
         self.running_control = False
         self.sensor_samples = 0
         self.stale_samples = 0          # control periods without a fresh state estimate
+        self.held_commands = 0          # lockstep samples without a usable state: last command kept
         self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
+        self.wrong_sysid = 0            # HIL frames from another system (dropped)
         self.control_errors = 0
         self.plant_heartbeats = 0
         self.stats: TrackingStats | None = None
@@ -91,7 +93,11 @@ class Autopilot:
         now_us and nothing else happens (control runs on the runner's clock via control_tick)."""
         sample_us = None
         state_rec = None
+        sysid = self.cfg.sysid
         for frame in self.parser.feed(data):
+            if frame.sysid != sysid:
+                self.wrong_sysid += 1          # the plant speaks with our sysid; anything else is dropped
+                continue
             mid = frame.msgid
             if mid == MSG_ID_HIL_SENSOR:
                 sample_us = decode(mid, frame.payload).time_usec
@@ -108,6 +114,8 @@ class Autopilot:
                 self.sensor_samples += 1
             return None
         if sample_us is None:
+            if state_rec is not None:         # a state without a sample: checked and counted, kept as latest
+                self._take_state(state_rec, self.clock.now)
             return None
         if not self.clock.set(sample_us):
             self.backwards_samples += 1
@@ -152,9 +160,17 @@ class Autopilot:
             return
         ref = sup.reference(t, s)
         if ref is None:
+            if self.stats is not None:      # the mission ended in a landing (disarmed): summary now
+                self._close_mission(t)
             self.ref = None
             self.running_control = False
             self.commands = (self.idle,) * 4 if sup.armed else (0.0, 0.0, 0.0, 0.0)
+            return
+        if self.running_control and self.cfg.lockstep and s.t != t:
+            # this sample brought no usable state (dropped or corrupted): keep the last command. The
+            # cascade must not run twice on one state: its backward differences turn the repeat into
+            # a torque spike, and a single one throws the vehicle off its path for good
+            self.held_commands += 1
             return
         if not self.running_control:
             self.controller.reset()
@@ -233,7 +249,9 @@ class Autopilot:
         return {
             "sensor_samples": self.sensor_samples,
             "stale_samples": self.stale_samples,
+            "held_commands": self.held_commands,
             "backwards_samples": self.backwards_samples,
+            "wrong_sysid": self.wrong_sysid,
             "control_errors": self.control_errors,
             "state_source": self.source_stats.as_dict(),
             "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),

@@ -8,6 +8,8 @@ import socket
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from quav_wire.codec import pymavlink_crc_table  # noqa: E402
+from quav_wire.framing import FrameParser  # noqa: E402
 from quav_wire.transport import check_loopback  # noqa: E402
 
 
@@ -22,7 +24,9 @@ class GcsEndpoint:
         self.remotes = list(remotes)
         self.peers: set[tuple[str, int]] = set()   # GCSs that wrote to us (answered too)
         self.mav = mavlink.MAVLink(None)
-        self.mav.robust_parsing = True
+        # Frames are split per datagram by quav_wire (CRC-checked against every common message), so a
+        # garbage datagram can never swallow the next one; pymavlink decodes the frames that pass.
+        self.frames = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
         self.sent = self.received = self.send_errors = self.bad = 0
 
     @property
@@ -42,16 +46,14 @@ class GcsEndpoint:
                 continue
             self.received += 1
             self.peers.add(addr)
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
-                self.bad += 1
-                continue
-            for m in msgs:
-                if m.get_type() == "BAD_DATA":
+            before = self.frames.stats.garbage_bytes + self.frames.stats.bad_crc + self.frames.stats.truncated
+            for frame in self.frames.feed(data):
+                try:
+                    out.append(self.mav.decode(bytearray(frame.raw)))
+                except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
                     self.bad += 1
-                else:
-                    out.append(m)
+            if self.frames.stats.garbage_bytes + self.frames.stats.bad_crc + self.frames.stats.truncated > before:
+                self.bad += 1
         return out
 
     def send(self, data: bytes) -> None:

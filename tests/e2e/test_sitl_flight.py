@@ -1,0 +1,164 @@
+"""End to end: the plant and the autopilot as two processes over loopback, flown like a vehicle over MAVLink.
+
+Each test flies through gcs_tools.sitl.fly (which starts both processes on free ports, uploads the mission
+over MAVLink, arms, starts, waits in the vehicle's time, and stops both by PID) and compares the autopilot's
+own full-rate mission summary with the in-process run of the same scenario.
+"""
+from __future__ import annotations
+
+import os
+import random
+import socket
+import threading
+
+import pytest
+
+from gcs_tools.offline import build_run, fly as fly_offline
+from gcs_tools.sitl import Ports, SitlOptions, fly
+from quav_telemetry import read_log
+from quav_wire.codec import Encoder
+from quav_wire.transport import free_port
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+_offline: dict = {}
+
+
+def offline(scenario: str) -> dict:
+    if scenario not in _offline:
+        _offline[scenario] = fly_offline(build_run(scenario))
+    return _offline[scenario]
+
+
+def assert_close_to_offline(s: dict, ref: dict, rel: float = 0.05, floor: float = 1e-5) -> None:
+    """Peaks within rel of the in-process run wherever they are above floor (below it, the float32 wire
+    and the autopilot's position smoothing set the level: both must then stay below 2 x floor)."""
+    for group in ("pos", "att"):
+        for ours, theirs in zip(s["peak"][group], ref["peak"][group]):
+            if theirs > floor:
+                assert ours == pytest.approx(theirs, rel=rel), (group, s["peak"][group], ref["peak"][group])
+            else:
+                assert ours < 2 * floor, (group, s["peak"][group], ref["peak"][group])
+
+
+def port_free(port: int, kind=socket.SOCK_DGRAM) -> bool:
+    with socket.socket(socket.AF_INET, kind) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+            return True
+        except OSError:
+            return False
+
+
+def check_clean_exit(s: dict, ports: Ports | None = None) -> None:
+    assert s["completed"], s.get("error")
+    assert s["autopilot_exit"] == 0 and s["plant_exit"] == 0
+    if ports is not None:
+        assert port_free(ports.plant) and port_free(ports.gcs_vehicle) and port_free(ports.gcs_listen)
+
+
+def explicit_ports() -> Ports:
+    return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"), free_port("udp"))
+
+
+@pytest.mark.parametrize("transport", ["udp", "zenoh"])
+@pytest.mark.parametrize("scenario", ["S1", "S5"])
+def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport):
+    ports = explicit_ports()
+    status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(tmp_path), ports=ports,
+                                quiet=True))
+    assert status == 0
+    check_clean_exit(s, ports)
+    assert s["transport"] == transport and s["sim_s"] == pytest.approx(150.0, abs=0.5)
+    assert s["duration_s"] == pytest.approx(150.0, abs=0.5)
+    assert_close_to_offline(s, offline(scenario))
+    if scenario == "S5":
+        assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.01)
+        assert s["final"]["tau_e"] == pytest.approx([0.05, 0.05, 0.05], rel=0.01)
+    # the logs open and hold every channel
+    ap = read_log(tmp_path / "autopilot.mcap")
+    for topic in ("/autopilot/estimate", "/autopilot/setpoint", "/autopilot/errors", "/autopilot/control",
+                  "/autopilot/estimator"):
+        assert topic in ap.topics and ap.count(topic) > 1000
+    plant = read_log(tmp_path / "plant.mcap")
+    assert "/plant/truth" in plant.topics and plant.count("/plant/truth") > 1000
+    assert "summary" in ap.metadata
+
+
+def test_ground_start_takes_off_flies_lands_and_disarms(tmp_path):
+    status, s = fly(SitlOptions(scenario="ground", out=str(tmp_path), free_ports=True, quiet=True))
+    assert status == 0
+    check_clean_exit(s)
+    truth = read_log(tmp_path / "plant.mcap").series("/plant/truth")
+    z = truth["p"][:, 2]
+    assert z[0] == pytest.approx(0.0, abs=1e-9)          # starts on the ground
+    assert z.min() < -4.4                                 # climbs through the mission (ends its helix at -4.5)
+    assert z[-1] == pytest.approx(0.0, abs=0.02)          # back on the ground
+    assert max(abs(truth["v"][-1])) < 0.05
+    events = [m["kind"] for _, m in read_log(tmp_path / "plant.mcap").messages("/plant/events")]
+    assert "lift-off" in events and "touchdown" in events
+
+
+def test_free_running_at_real_time_flies_s5_stably(tmp_path):
+    """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would."""
+    status, s = fly(SitlOptions(scenario="S5", lockstep=False, speed=1.0, out=str(tmp_path), free_ports=True,
+                                quiet=True))
+    assert status == 0
+    check_clean_exit(s)
+    assert s["sim_s"] == pytest.approx(150.0, rel=0.05)
+    # stable: the paper's gains track the whole mission with errors far below a centimetre
+    assert max(s["peak"]["pos"]) < 5e-3 and max(s["peak"]["att"]) < 2e-2
+    assert s["autopilot_stats"]["jitter"]["samples"] > 100000
+
+
+def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
+    """Mid-mission: garbage, bad CRCs, truncated frames, other sysids and NaN fields on HIL and GCS ports."""
+    rng = random.Random(4)
+    enc_other, enc = Encoder(7, 1), Encoder(1, 200)
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    nan = float("nan")
+    good_odo = enc.odometry(0, 1, 1, nan, 0.0, -2.0, (1.0, 0.0, 0.0, 0.0), 0, 0, 0, 0, 0, 0)
+    act = enc_other.hil_actuator_controls(0, [1.0] * 16, 129, 1)
+    cmd_other = mavlink.MAVLink_command_long_message(9, 1, 400, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav)
+    # arm/disarm with a NaN state is no command at all: DENIED, nothing changes
+    cmd_nan = mavlink.MAVLink_command_long_message(1, 1, 400, 0, nan, 0, 0, 0, 0, 0, 0).pack(mav)
+    bad_crc = bytearray(act)
+    bad_crc[-1] ^= 0xFF
+    payloads = [bytes(rng.getrandbits(8) for _ in range(n)) for n in (1, 7, 40, 300)]
+    payloads += [bytes(bad_crc), act[:-5], act, good_odo, b"\xfd" * 20]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        while not stop.is_set():
+            for data in payloads:
+                for port in (ports.plant, ports.hil_autopilot):
+                    sock.sendto(data, ("127.0.0.1", port))
+                    counts["hil"] += 1
+            for data in (payloads[0], payloads[2], cmd_other, cmd_nan, bytes(bad_crc)):
+                sock.sendto(data, ("127.0.0.1", ports.gcs_vehicle))
+                counts["gcs"] += 1
+            stop.wait(0.02)
+
+
+def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
+    ports = explicit_ports()
+    stop, counts = threading.Event(), {"hil": 0, "gcs": 0}
+    sender = threading.Thread(target=_garbage_sender, args=(ports, stop, counts), daemon=True)
+
+    def during(v):
+        sender.start()
+        v.wait(lambda: False, 20.0)      # 20 s of the mission under fire
+        stop.set()
+        sender.join()
+
+    status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path), ports=ports, during_flight=during, quiet=True))
+    assert status == 0
+    check_clean_exit(s, ports)
+    assert counts["hil"] > 1000 and counts["gcs"] > 100
+    ap, plant = s["autopilot_stats"], s["plant_stats"]
+    parser = ap["hil_parser"]
+    assert parser["garbage_bytes"] > 0 and parser["bad_crc"] > 0
+    assert ap["state_source"]["nonfinite"] > 0
+    assert sum(plant["dropped"].values()) > 0
+    assert ap["gcs"]["not_for_us"] > 0 and ap["gcs_endpoint"]["bad"] > 0
+    assert ap["gcs"]["commands"].get("DENIED", 0) > 0
+    assert_close_to_offline(s, offline("S5"))
