@@ -214,25 +214,31 @@ def main() -> None:
 
         # ---------------------------------------------------------------- 4. a control step
         steps = n // 5
-        log = LogWriter(tmp / "step.mcap", record_wall_time=False)
-        c_ctl = log.channel("/autopilot/control", {"t": "float", "thrust": "float", "tau": 3, "omega": 4,
-                                                   "mode": "str"}).write
-        c_est = log.channel("/autopilot/estimate", {"pos": 3, "vel": 3, "q": 4, "rates": 3}).write
-        c_ref = log.channel("/autopilot/reference", {"pos": 3, "vel": 3, "acc": 3, "yaw": "float", "s": "float"}).write
-        c_smc = log.channel("/autopilot/ismc", {"sigma": 6, "f_hat": 3, "int": 6}).write
-        c_pl = log.channel("/plant/state", {"pos": 3, "vel": 3, "q": 4, "rates": 3, "omega": 4}).write
-        t0 = time.perf_counter()
-        for i in range(steps):
-            r = data[i]
-            t = r[0]
-            v3, v4 = r[1:4], r[4:8]
-            c_ctl(t, (t, r[14], v3, v4, "MISSION"))
-            c_est(t, (v3, r[4:7], v4, r[11:14]))
-            c_ref(t, (v3, v3, v3, r[8], r[18]))
-            c_smc(t, (r[1:7], v3, r[7:13]))
-            c_pl(t, (v3, r[4:7], v4, r[11:14], v4))
-        step_us = (time.perf_counter() - t0) / steps * 1e6
-        log.close()
+
+        def control_step():
+            log = LogWriter(tmp / "step.mcap", record_wall_time=False)
+            c_ctl = log.channel("/autopilot/control", {"t": "float", "thrust": "float", "tau": 3, "omega": 4,
+                                                       "mode": "str"}).write
+            c_est = log.channel("/autopilot/estimate", {"pos": 3, "vel": 3, "q": 4, "rates": 3}).write
+            c_ref = log.channel("/autopilot/reference", {"pos": 3, "vel": 3, "acc": 3, "yaw": "float",
+                                                         "s": "float"}).write
+            c_smc = log.channel("/autopilot/ismc", {"sigma": 6, "f_hat": 3, "int": 6}).write
+            c_pl = log.channel("/plant/state", {"pos": 3, "vel": 3, "q": 4, "rates": 3, "omega": 4}).write
+            t0 = time.perf_counter()
+            for i in range(steps):
+                r = data[i]
+                t = r[0]
+                v3, v4 = r[1:4], r[4:8]
+                c_ctl(t, (t, r[14], v3, v4, "MISSION"))
+                c_est(t, (v3, r[4:7], v4, r[11:14]))
+                c_ref(t, (v3, v3, v3, r[8], r[18]))
+                c_smc(t, (r[1:7], v3, r[7:13]))
+                c_pl(t, (v3, r[4:7], v4, r[11:14], v4))
+            dt = (time.perf_counter() - t0) / steps * 1e6
+            log.close()
+            return dt
+
+        step_us = interleaved([control_step], 3)[0]
         print(f"4. one 1 ms control step writing 5 channels (85 values): {step_us:6.1f} us/step "
               f"({step_us / 10:4.1f}% of a 1 kHz step in real time)\n")
 

@@ -41,14 +41,22 @@ Writing
     log.close()                                        # idempotent; or ``with LogWriter(...) as log:``
 
 Field kinds: ``"float"`` (float64 scalar), ``k`` (int: vector of k floats, tuple/list/ndarray),
-``"int"``, ``"str"``, ``"bool"``. Values are given as a tuple in the declared order. The write
-path is generated code (a ``%`` template, one encode, ``mcap`` ``add_message``; see
-``quav_telemetry._spec``): @WRITE_NUMBERS@ Run ``benchmarks/bench_telemetry.py`` for this
-machine's numbers. A chunk (64 KiB default) is compressed and written inline by the write that
-fills it (@CHUNK_NUMBERS@); memory stays flat apart from mcap's chunk index (~400 B per chunk,
-i.e. <1 % of the JSON volume, kept for the summary written at close). A LogWriter is
-single-threaded unless ``thread_safe=True``. Wrong types / lengths raise ``TypeError`` /
-``ValueError`` naming the channel and field; writes after ``close()`` raise ``ValueError``.
+``"int"``, ``"str"``, ``"bool"``. Values are given as a tuple in the declared order.
+
+Cost (measured on the 2-CPU dev VM, Python 3.11; ``benchmarks/bench_telemetry.py`` prints this
+machine's numbers): the write path is generated code (a ``%`` template, one encode, mcap's
+``add_message``; see ``quav_telemetry._spec``), ~14 us per 20-float message (70k msg/s) against
+~20 us for ``json.dumps`` + ``add_message`` (1.4x); ``add_message`` alone is ~6 us of it, the
+text alone 7 us against 13 us for ``json.dumps`` (1.9x). A message holding a NaN/inf takes the
+per-value path (~2.3x slower); ``digits=9`` (lossy) costs ~9 us. A chunk (64 KiB default) is
+compressed and written inline by the write that fills it: worst write ~0.7 ms with zstd at
+64 KiB, ~3 ms at 256 KiB, ~12 ms at 1 MiB, same mean cost and file size. Memory stays flat
+apart from mcap's chunk index (~400 B per chunk, <1 % of the JSON volume, kept for the summary
+written at close).
+
+A LogWriter is single-threaded unless ``thread_safe=True``. Wrong types / lengths raise
+``TypeError`` / ``ValueError`` naming the channel and field; writes after ``close()`` raise
+``ValueError``.
 
 Reading
 -------

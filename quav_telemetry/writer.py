@@ -32,7 +32,7 @@ FORMAT_VERSION = "1"
 
 #: chunk size [bytes, uncompressed]: a chunk is compressed and written (with its message index)
 #: inline by the write that fills it, so this bounds the occasional slow write (measured here
-#: with zstd: ~0.6 ms at 64 KiB, ~2 ms at 256 KiB, ~12 ms at 1 MiB; the mean write cost and the
+#: with zstd: ~0.7 ms at 64 KiB, ~3 ms at 256 KiB, ~12 ms at 1 MiB; the mean write cost and the
 #: file size hardly change, see benchmarks/bench_telemetry.py) as well as the writer's memory.
 DEFAULT_CHUNK_SIZE = 64 * 1024
 DEFAULT_COMPRESSION = "zstd"
