@@ -58,20 +58,19 @@ class Mixer:
                     k = min(k, (hi - bi) / dw)
                 elif wi < lo:
                     k = min(k, (lo - bi) / dw)
-            return _solve(A, B, C, k * D)
+            return _clip(_solve(A, B, C, k * D), lo, hi)     # (rounding can leave w^2 just outside)
         # (2) collective: w_i = A/4 + r_i with r_i the roll/pitch part
         r = (C / 2.0, -B / 2.0, -C / 2.0, B / 2.0)
         a_lo, a_hi = 4.0 * (lo - min(r)), 4.0 * (hi - max(r))
         if a_lo <= a_hi:
             A = min(max(A, a_lo), a_hi)
-            return _solve(A, B, C, 0.0)
+            return _clip(_solve(A, B, C, 0.0), lo, hi)
         # (3) roll and pitch scaled to the span available, centred in the range
         span = max(r) - min(r)
         k = (hi - lo) / span
         B, C = B * k, C * k
         A = 2.0 * (lo + hi)
-        w = _solve(A, B, C, 0.0)
-        return tuple(min(max(x, lo), hi) for x in w)  # type: ignore[return-value]
+        return _clip(_solve(A, B, C, 0.0), lo, hi)
 
     def speeds(self, thrust: float, tau: Vec3) -> Vec4:
         """Rotor speed magnitudes [rad/s]."""
@@ -89,3 +88,7 @@ def _solve(A: float, B: float, C: float, D: float) -> Vec4:
     s13 = 0.5 * (A - D)  # w1^2 + w3^2
     s24 = 0.5 * (A + D)  # w2^2 + w4^2
     return (0.5 * (s13 + C), 0.5 * (s24 - B), 0.5 * (s13 - C), 0.5 * (s24 + B))
+
+
+def _clip(w: Vec4, lo: float, hi: float) -> Vec4:
+    return tuple(min(max(x, lo), hi) for x in w)  # type: ignore[return-value]

@@ -102,7 +102,11 @@ class PositionSmoother:
 
     def __call__(self, s: VehicleState) -> VehicleState:
         p, v = s.p, s.v
-        if self._p is None or s.t <= self._t or s.t - self._t > 0.05:
+        if self._p is not None and s.t == self._t:
+            # the same instant again (a re-sent or re-stamped sample): no new measurement; taking it
+            # as a restart would step the estimate by up to v dt, enough to throw the vehicle off
+            return VehicleState(s.t, self._p, v, s.q, s.omega)
+        if self._p is None or s.t < self._t or s.t - self._t > 0.05:
             out = p                     # first sample, or after a gap: take the measurement
         else:
             h = 0.5 * (s.t - self._t)

@@ -93,6 +93,7 @@ class Supervisor:
         self._last_ref: Reference | None = None
         self._rest_since: float | None = None
         self._last_state_t: float | None = None
+        self._plan_replaced_in_flight = False   # current_seq counts the flown plan, not plan_items
 
     # ------------------------------------------------------------------ state input
 
@@ -139,6 +140,10 @@ class Supervisor:
     def _finish_landing(self, t: float) -> None:
         self.text("landed: disarming")
         if self.mode == Mode.MISSION:
+            # touchdown is the land item's end: report it (reference() never saw the plan end)
+            seg = self._last_ref.segment if self._last_ref is not None else -1
+            if 0 <= seg < len(self._plan_seqs) and self._plan_seqs[seg] >= 0:
+                self.events.append(Event("reached", self._plan_seqs[seg]))
             self._complete_mission()
         self.disarm(t, force=True)
 
@@ -204,7 +209,8 @@ class Supervisor:
             return Result.DENIED, "mission: not armed"
         if not self.plan_items:
             return Result.DENIED, "mission: no mission uploaded"
-        first = self.current_seq if first is None else first
+        if first is None:
+            first = 0 if self._plan_replaced_in_flight else self.current_seq
         if not 0 <= first < len(self.plan_items):
             return Result.DENIED, f"mission: no item {first}"
         items = self.plan_items[first:]
@@ -225,6 +231,7 @@ class Supervisor:
             mission = Mission(start, [climb, *mission.items], yaw)
             seqs = [-1, *seqs]          # the automatic climb is no mission item: nothing to report
         self.mission_done = False
+        self._plan_replaced_in_flight = False
         self._start_plan(t, mission, Mode.MISSION, seqs=seqs, lands=lands)
         self._set_current(first)
         return Result.ACCEPTED, "mission started"
@@ -275,6 +282,8 @@ class Supervisor:
         self.plan_items = list(items)
         if self.mode != Mode.MISSION:
             self._set_current(0)
+        else:
+            self._plan_replaced_in_flight = True    # current goes to 0 of the new plan when it ends
 
     # ------------------------------------------------------------------ per step
 
@@ -320,6 +329,9 @@ class Supervisor:
 
     def _set_mode(self, mode: Mode) -> None:
         if mode != self.mode:
+            if self.mode == Mode.MISSION and self._plan_replaced_in_flight:
+                self._plan_replaced_in_flight = False
+                self._set_current(0)
             self.mode = mode
             self.events.append(Event("mode", mode))
 

@@ -136,3 +136,19 @@ def test_mixer_saturation_sacrifices_yaw_first_then_keeps_roll_pitch():
     w2 = mx.squared_speeds(6.0, (100.0, 0.0, 0.0))
     assert all(-1e-9 <= x <= 500.0 ** 2 * (1 + 1e-12) for x in w2)
     assert allocate(3.13e-5, 7.5e-7, 0.23, w2)[1][0] > 0.0
+
+
+def test_mixer_saturated_speeds_stay_within_the_limits_exactly():
+    """Regression: the yaw-scaling and collective-shift paths left w^2 a rounding error outside
+    [w_min^2, w_max^2] (e.g. -4e-13 with w_min = 0): the cascade's w2 ** 0.5 then gave a complex rotor
+    speed, and packing the actuator message raised."""
+    mx = Mixer(3.13e-5, 7.5e-7, 0.23, 0.0, 1000.0)
+    w2 = mx.squared_speeds(3.4572337981174606, (-0.048652494774788835, 0.006893421138869371,
+                                                0.14808877290972705))
+    assert mx.saturated and min(w2) == 0.0
+    rng = random.Random(1)
+    for _ in range(20000):
+        w2 = mx.squared_speeds(rng.uniform(0.0, 40.0), (rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0),
+                                                         rng.uniform(-0.2, 0.2)))
+        assert all(0.0 <= x <= 1000.0 ** 2 for x in w2), w2
+        assert all(isinstance(x ** 0.5, float) for x in w2)
