@@ -20,7 +20,7 @@ from .control.config import ControllerConfig
 from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
-from .runtime.clock import MonotonicClock, SimClock
+from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.jitter import Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
@@ -50,6 +50,7 @@ class Autopilot:
             lambda items, start, yaw: mission_from_items(items, start, yaw, home_lla[:2], **speeds))
         self.clock = SimClock()
         self.clock_rt = MonotonicClock() if not cfg.lockstep else None
+        self.sync = SampleClockSync()
         self.jitter = Jitter()
         self.parser = FrameParser()
         self.encoder = Encoder(cfg.sysid, cfg.compid)
@@ -109,7 +110,7 @@ class Autopilot:
                 self.plant_heartbeats += 1
         if now_us is not None:
             if state_rec is not None:
-                self._take_state(state_rec, now_us * 1e-6)
+                self._take_state(state_rec, self.sync.local_us(state_rec.time_usec, now_us) * 1e-6)
             if sample_us is not None:
                 self.sensor_samples += 1
             return None

@@ -65,7 +65,7 @@ class FlightController:
         eta = euler_from_quaternion(w, x, y, z)
         eta_dot = euler_rates(eta[0], eta[1], s.omega[0], s.omega[1], s.omega[2])
         est = self.estimator
-        f_hat, tau_hat = est.estimate(s.v, eta, eta_dot, s.omega)
+        f_hat, tau_hat = est.estimate(s.v, eta, eta_dot, s.omega, s.t)
         if not self.feedback:
             f_fb, tau_fb = _ZERO3, _ZERO3
         else:

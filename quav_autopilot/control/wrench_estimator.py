@@ -35,7 +35,7 @@ class WrenchEstimator:
     """Estimates [f_e (world NED, N); tau_e (generalised Euler coordinates, N m)] and the vehicle mass."""
 
     __slots__ = ("mass", "inertia", "g", "dt", "gains", "corrected", "_integral", "_stages", "_q0",
-                 "_pending", "_opened", "_chain", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
+                 "_pending", "_opened", "_chain", "_t", "_span", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
 
     def __init__(self, mass: float, inertia: Vec3, g: float, dt: float, coefficients: tuple[float, ...],
                  torque_model: str = "corrected"):
@@ -53,6 +53,8 @@ class WrenchEstimator:
         self._q0: list[float] | None = None
         self._pending: tuple | None = None
         self._opened: tuple | None = None
+        self._t: float | None = None
+        self._span = self.dt
         self._vel_prev: Vec3 | None = None
         self._chain: list[list[float]] = []
         self._mass_started = False
@@ -74,8 +76,21 @@ class WrenchEstimator:
             cd[0] + gt[0], cd[1] + gt[1], cd[2] + gt[2],
         )
 
-    def estimate(self, v: Vec3, eta: Vec3, eta_dot: Vec3, omega: Vec3) -> tuple[Vec3, Vec3]:
-        """w_hat at the current sample; returns (f_hat, tau_hat)."""
+    def estimate(self, v: Vec3, eta: Vec3, eta_dot: Vec3, omega: Vec3, t: float | None = None) -> tuple[Vec3, Vec3]:
+        """w_hat at the current sample; returns (f_hat, tau_hat).
+
+        t [s]: the time of the measurement. With it, the interval since the last sample is its real
+        length (a free-running link delivers samples with jitter), and a sample seen before (no new
+        measurement since the last step) leaves the estimate as it is. Without it, samples are taken
+        to be one control period apart."""
+        if t is not None:
+            last = self._t
+            if last is not None and t <= last:
+                return self.f_hat, self.tau_hat
+            self._span = self.dt if last is None else t - last
+            self._t = t
+        else:
+            self._span = self.dt
         m = self.mass
         ixx, iyy, izz = self.inertia
         phi, theta, psi = eta
@@ -98,7 +113,7 @@ class WrenchEstimator:
             # that acted over it, forward Euler for w_hat (whose new value is not known yet)
             start, cmd, w_prev = self._opened
             end = self._model_rate(*cmd)
-            dt = self.dt
+            dt = self._span
             for i in range(6):
                 integral[i] += dt * (w_prev[i] + 0.5 * (start[i] + end[i]))
             chain = self._chain
@@ -122,7 +137,8 @@ class WrenchEstimator:
         return self.f_hat, self.tau_hat
 
     def integrate(self, thrust: float, tau_b: Vec3) -> None:
-        """Open the interval to the next sample with the command (u_T [N], tau_b [N m]) that acts over it."""
+        """Open the interval to the next sample with the command (u_T [N], tau_b [N m]) that acts over it
+        (called again before a new sample arrives, the latest command stands for the interval)."""
         if self._pending is None:
             return
         self._opened = (self._model_rate(thrust, tau_b), (thrust, tau_b), self.f_hat + self.tau_hat)
@@ -134,12 +150,12 @@ class WrenchEstimator:
         self._vel_prev = v
         if vp is None:
             return
-        x = self.g - (v[2] - vp[2]) / self.dt
+        x = self.g - (v[2] - vp[2]) / self._span
         den = self._mass_den
         if not self._mass_started:
             self._mass_started = True
             den[:] = [x] * len(den)
-        k, dt = self.gains, self.dt
+        k, dt = self.gains, self._span
         # the same chain as the estimator, applied to a scalar: y_1' = K_1 (x - y_r), y_i' = K_i (y_{i-1} - y_r)
         y_r = den[-1]
         prev = x

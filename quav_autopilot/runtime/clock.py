@@ -43,3 +43,31 @@ class MonotonicClock:
     @property
     def now(self) -> float:
         return self.now_us * 1e-6
+
+
+class SampleClockSync:
+    """Maps a remote sample's own timestamp onto the local clock (real-time mode).
+
+    local = remote + offset, with offset the smallest (local receipt - remote stamp) seen: the sample
+    that travelled fastest bounds the true offset from above. The bound relaxes by `drift_us` per
+    sample so that a drifting clock is followed. Sample spacing then comes out exact (the remote's),
+    free of the receipt jitter, which matters to anything that integrates over samples."""
+
+    __slots__ = ("offset_us", "drift_us", "resets")
+
+    def __init__(self, drift_us: float = 0.05):
+        self.offset_us: float | None = None
+        self.drift_us = drift_us
+        self.resets = 0
+
+    def local_us(self, remote_us: int, receipt_us: int) -> float:
+        seen = receipt_us - remote_us
+        off = self.offset_us
+        if off is None or seen < off - 1e6 or seen > off + 1e6:
+            if off is not None:
+                self.resets += 1        # the remote clock jumped (plant restarted): start again
+            off = seen
+        else:
+            off = min(off + self.drift_us, seen)
+        self.offset_us = off
+        return remote_us + off
