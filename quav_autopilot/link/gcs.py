@@ -363,7 +363,10 @@ class GcsLink:
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.state: VehicleState | None = None
         if mission is None:
-            mission = MissionServer(sysid, compid, mav=self._mav)
+            # the vehicle's own mission encoding decides what it accepts (helix, line, waypoint, ...)
+            from .mission_encoding import server_validate_plan, validate_item
+            mission = MissionServer(sysid, compid, mav=self._mav, validate=validate_item,
+                                    validate_plan=server_validate_plan)
         mission.on_plan_replaced = self._on_plan_replaced
         mission.on_set_current = self._on_mission_set_current
         mission.current_seq = lambda: self.sup.current_seq

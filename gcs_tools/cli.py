@@ -1,0 +1,308 @@
+"""quav-gcs: command the vehicle from a shell, like a ground station (MAVLink over UDP).
+
+    quav-gcs [--listen HOST:PORT] [--sysid N] [--timeout S] [--connect-timeout S] COMMAND ...
+
+    mission upload FILE|paper|ground       upload a QGC WPL (.txt/.waypoints), .json or .toml mission
+    mission download [-o FILE] [--format wpl|json]
+    mission export NAME|FILE [--format wpl|json] [-o FILE]   offline: no vehicle needed
+    mission clear
+    arm [--force]  |  disarm [--force]
+    mode NAME                              hold, mission, land, rtl, takeoff (or PX4/QGC/MAVProxy names)
+    takeoff [ALT]                          metres above home (default: the vehicle's, 2 m)
+    start [--first N | --resume]           start the uploaded mission (default: from item 0)
+    land  |  rtl
+    wait [--for complete|disarmed|landed|hold] [--timeout S]
+    status [--json] [--once]               one snapshot: mode, armed, landed, mission item, position
+
+The vehicle sends its telemetry to our UDP port (--listen, default 127.0.0.1:14550, as QGroundControl);
+we answer to where it sends from. Every timeout is in the vehicle's time (its time_boot_ms: simulated
+time in lockstep), so scripts behave the same at any simulation speed; --connect-timeout is wall
+seconds, for hearing the vehicle at all.
+
+Exit status: 0 done; 1 the vehicle refused (its STATUSTEXT reason is printed), did not answer, or the
+condition was not reached in time; 2 bad usage, a bad or unreadable mission file (naming the file and
+field), or a port that cannot be bound; 3 the vehicle was not heard (no heartbeat, or it went silent).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from quav_config import ConfigError
+
+EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_NOT_HEARD = 0, 1, 2, 3
+PROG = "quav-gcs"
+
+
+class UsageError(Exception):
+    """A bad argument found after parsing (exit 2)."""
+
+
+# ---------------------------------------------------------------------------------------- arguments
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = "127.0.0.1", text
+    try:
+        p = int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}") from None
+    if not 0 <= p <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {p}")
+    return host or "127.0.0.1", p
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 and finite, got {text!r}")
+    return v
+
+
+def _altitude(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"altitude must be a number of metres, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"altitude must be > 0 m and finite, got {text!r}")
+    return v
+
+
+def _item_index(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"item must be a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"item must be >= 0, got {v}")
+    return v
+
+
+def _sysid(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"system id must be a whole number, got {text!r}") from None
+    if not 1 <= v <= 255:
+        raise argparse.ArgumentTypeError(f"system id must be 1..255, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .commands import WAIT_CONDITIONS
+    from .mission_files import FORMATS
+
+    # connection options, accepted before or after the command (after wins)
+    conn = argparse.ArgumentParser(add_help=False)
+    conn.add_argument("--listen", type=_host_port, default=argparse.SUPPRESS, metavar="HOST:PORT",
+                      help="UDP address the vehicle sends telemetry to (default 127.0.0.1:14550)")
+    conn.add_argument("--sysid", type=_sysid, default=argparse.SUPPRESS,
+                      help="target system id (default 1)")
+    conn.add_argument("--timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
+                      help="bound in VEHICLE seconds (default: 5 commands, 30 mission transfers, "
+                           "3 status, 600 wait)")
+    conn.add_argument("--connect-timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
+                      help="wall seconds to hear the vehicle (default 10)")
+
+    p = argparse.ArgumentParser(prog=PROG, parents=[conn],
+                                description="Command the QUAV vehicle over MAVLink like a ground station.",
+                                epilog="Exit status: 0 ok, 1 refused / no answer / not reached in time, "
+                                       "2 usage or file error, 3 vehicle not heard.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    m = sub.add_parser("mission", help="upload, download, export or clear the mission")
+    msub = m.add_subparsers(dest="mission_command", required=True, metavar="ACTION")
+    up = msub.add_parser("upload", parents=[conn], help="upload a mission file or a packaged mission")
+    up.add_argument("file", metavar="FILE", help="QGC WPL (.txt, .waypoints), .json, .toml, or paper/ground")
+    dn = msub.add_parser("download", parents=[conn], help="download the vehicle's mission")
+    dn.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    dn.add_argument("--format", choices=FORMATS, help="default: from -o's extension, else wpl")
+    ex = msub.add_parser("export", help="write a mission as QGC WPL 110 or JSON (offline)")
+    ex.add_argument("mission", metavar="NAME_OR_FILE", help="paper, ground, or a .toml/.json/WPL file")
+    ex.add_argument("--format", choices=FORMATS, help="default: from -o's extension, else wpl")
+    ex.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    msub.add_parser("clear", parents=[conn], help="clear the vehicle's mission")
+
+    for name, text in (("arm", "arm the motors"), ("disarm", "disarm the motors")):
+        a = sub.add_parser(name, parents=[conn], help=text)
+        a.add_argument("--force", action="store_true",
+                       help="skip the pre-arm checks / disarm in the air (param2 = 21196)")
+    md = sub.add_parser("mode", parents=[conn], help="set the flight mode")
+    md.add_argument("name", metavar="NAME",
+                    help="hold, mission, land, rtl, takeoff (also LOITER, AUTO.MISSION, Return, ...)")
+    tk = sub.add_parser("takeoff", parents=[conn], help="take off (NAV_TAKEOFF)")
+    tk.add_argument("altitude", nargs="?", type=_altitude, metavar="ALT",
+                    help="metres above home (default: the vehicle's take-off altitude)")
+    st = sub.add_parser("start", parents=[conn], help="start the uploaded mission (MISSION_START)")
+    g = st.add_mutually_exclusive_group()
+    g.add_argument("--first", type=_item_index, default=0, metavar="N", help="first item (default 0)")
+    g.add_argument("--resume", action="store_true", help="from the vehicle's current item")
+    sub.add_parser("land", parents=[conn], help="land where the vehicle is")
+    sub.add_parser("rtl", parents=[conn], help="return to launch and land")
+    w = sub.add_parser("wait", parents=[conn], help="wait (vehicle time) for a condition")
+    w.add_argument("--for", dest="condition", choices=WAIT_CONDITIONS, default="complete",
+                   help="complete (mission), disarmed, landed (on the ground), hold (default complete)")
+    s = sub.add_parser("status", parents=[conn], help="print a status snapshot")
+    s.add_argument("--json", action="store_true", help="one JSON object")
+    s.add_argument("--once", action="store_true", help="one snapshot and exit (what status does for now)")
+    return p
+
+
+def _defaults(args: argparse.Namespace) -> argparse.Namespace:
+    for key, value in (("listen", ("127.0.0.1", 14550)), ("sysid", 1), ("timeout", None),
+                       ("connect_timeout", 10.0)):
+        if not hasattr(args, key):
+            setattr(args, key, value)
+    return args
+
+
+# ---------------------------------------------------------------------------------------- running
+
+def _say(*parts) -> None:
+    print(*parts, flush=True)
+
+
+def _err(text: str) -> None:
+    print(f"{PROG}: {text}", file=sys.stderr, flush=True)
+
+
+def _report(what: str, texts: list[str]) -> None:
+    _say(what + (f" (vehicle: {'; '.join(texts)})" if texts else ""))
+
+
+def cmd_export(args) -> int:
+    from .mission_files import export_mission, format_of
+    fmt = args.format or (format_of(args.output) if args.output else "wpl")
+    text = export_mission(args.mission, fmt, args.output)
+    if args.output:
+        n = len(text.splitlines()) - 1 if fmt == "wpl" else len(json.loads(text))
+        _say(f"exported {args.mission} ({n} items) to {args.output} as {fmt}")
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def _timeout(args, kind: str) -> float:
+    from .commands import DEFAULT_TIMEOUTS
+    return args.timeout if args.timeout is not None else DEFAULT_TIMEOUTS[kind]
+
+
+def _run_online(args) -> int:
+    from . import commands as c
+    from .mission_files import format_of, items_to_text, mission_items
+    from quav_autopilot.link import modes
+
+    # everything that can be checked without the vehicle, first
+    items = mode = None
+    if args.command == "mission" and args.mission_command == "upload":
+        items = mission_items(args.file)
+        if not items:
+            raise UsageError(f"{args.file}: no mission items (use 'mission clear' to clear)")
+    if args.command == "mission" and args.mission_command == "download" and args.output:
+        out_dir = Path(args.output).resolve().parent
+        if not out_dir.is_dir():
+            raise UsageError(f"{args.output}: folder {out_dir} does not exist")
+    if args.command == "mode":
+        mode = modes.from_name(args.name)
+        if mode is None:
+            names = sorted({n.lower() for t in (modes.MAVUTIL_NAMES, modes.QGC_NAMES, modes.PX4_NAMES)
+                            for n in t.values()} | {m.name.lower() for m in modes.PX4_MODES})
+            raise UsageError(f"mode {args.name!r}: unknown; one of {', '.join(names)}")
+
+    try:
+        link = c.connect(args.listen, args.sysid, args.connect_timeout)
+    except OSError as exc:
+        raise UsageError(f"cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc} "
+                         f"(is another ground station using the port?)") from None
+    v = link.v
+    try:
+        cmd = args.command
+        if cmd == "mission":
+            sub = args.mission_command
+            if sub == "upload":
+                c.upload(v, items, _timeout(args, "transfer"))
+                _say(f"uploaded {len(items)} items from {args.file} to system {args.sysid}")
+            elif sub == "download":
+                got = c.download(v, _timeout(args, "transfer"))
+                fmt = args.format or (format_of(args.output) if args.output else "wpl")
+                text = items_to_text(got, fmt, args.output or "<download>")
+                if args.output:
+                    Path(args.output).write_text(text)
+                    _say(f"downloaded {len(got)} items from system {args.sysid} to {args.output} as {fmt}")
+                else:
+                    sys.stdout.write(text)
+            else:
+                c.clear(v, _timeout(args, "transfer"))
+                _say(f"cleared the mission of system {args.sysid}")
+        elif cmd == "arm":
+            _report("armed" + (" (forced)" if args.force else ""), c.arm(v, args.force, _timeout(args, "command")))
+        elif cmd == "disarm":
+            _report("disarmed" + (" (forced)" if args.force else ""),
+                    c.disarm(v, args.force, _timeout(args, "command")))
+        elif cmd == "mode":
+            _report(f"mode {modes.name(mode)}", c.set_mode(v, mode, _timeout(args, "command")))
+        elif cmd == "takeoff":
+            _report("taking off" + (f" to {args.altitude:g} m" if args.altitude else ""),
+                    c.takeoff(v, args.altitude, _timeout(args, "command")))
+        elif cmd == "start":
+            first = None if args.resume else args.first
+            _report("mission started" + ("" if first is None else f" from item {first}"),
+                    c.start_mission(v, first, _timeout(args, "command")))
+        elif cmd == "land":
+            _report("landing", c.land(v, _timeout(args, "command")))
+        elif cmd == "rtl":
+            _report("returning to launch", c.rtl(v, _timeout(args, "command")))
+        elif cmd == "wait":
+            t = c.wait_for(v, args.condition, _timeout(args, "wait"))
+            _say(f"{args.condition} at vehicle time {t:.3f} s")
+        elif cmd == "status":
+            d = c.snapshot(v, _timeout(args, "status"))
+            _say(json.dumps(d) if args.json else c.format_status(d))
+        else:  # pragma: no cover - argparse enforces the choices
+            raise UsageError(f"unknown command {cmd!r}")
+    finally:
+        v.close()
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .commands import Refused
+    from .connection import LinkLost
+
+    parser = build_parser()
+    args = _defaults(parser.parse_args(argv))     # usage errors exit 2 here
+    try:
+        if args.command == "mission" and args.mission_command == "export":
+            return cmd_export(args)
+        return _run_online(args)
+    except UsageError as exc:
+        _err(f"error: {exc}")
+        return EXIT_USAGE
+    except ConfigError as exc:          # MissionFileError: names the file, line/item and field
+        _err(f"error: {exc}")
+        return EXIT_USAGE
+    except OSError as exc:              # e.g. an unwritable -o file
+        name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        _err(f"error: {name}{exc.strerror or exc}")
+        return EXIT_USAGE
+    except Refused as exc:
+        _err(str(exc))
+        return EXIT_REFUSED
+    except LinkLost as exc:
+        _err(f"vehicle not heard: {exc}")
+        return EXIT_NOT_HEARD
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Install the third-party ground station the interop (e2e) tests drive, headless, into the venv.
+#
+# MAVProxy's declared dependencies pull in GUI/plotting stacks (vtk, opencv-python, matplotlib,
+# quantized-mesh-tile: ~850 MB) that a headless `mavproxy.py` never imports. So install MAVProxy itself
+# with --no-deps, and first exactly what its headless modules import: pymavlink and numpy (already
+# project dependencies), pyserial, defusedxml, pynmeagps. (`pip check` will list the GUI packages as
+# missing: expected.)
+#
+# Usage: scripts/install-interop.sh [VENV]     (default: .venv in the repository)
+# Idempotent: does nothing when the pinned MAVProxy and its headless dependencies are there.
+# Without it, tests/e2e/test_mavproxy.py skips (saying why).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV="${1:-.venv}"
+PY="$VENV/bin/python"
+MAVPROXY_VERSION="1.8.75"
+
+if [ ! -x "$PY" ]; then
+    echo "install-interop: no venv at $VENV (run 'make test' once, or create it first)" >&2
+    exit 2
+fi
+have="$("$PY" -c 'import importlib.metadata as m; print(m.version("MAVProxy"))' 2>/dev/null || true)"
+if [ "$have" = "$MAVPROXY_VERSION" ] && "$PY" -c 'import serial, defusedxml, pynmeagps' 2>/dev/null; then
+    echo "install-interop: MAVProxy $have already installed in $VENV"
+    exit 0
+fi
+PIP=("$PY" -m pip install -q --disable-pip-version-check)
+"${PIP[@]}" "pymavlink>=2.4.40" "numpy>=1.24" "pyserial>=3.5" "defusedxml>=0.7" "pynmeagps>=1.0"
+"${PIP[@]}" --no-deps "MAVProxy==$MAVPROXY_VERSION"
+"$PY" -c 'import MAVProxy.mavproxy, serial, defusedxml, pynmeagps' >/dev/null
+echo "install-interop: MAVProxy $MAVPROXY_VERSION installed in $VENV (headless, no GUI dependencies)"

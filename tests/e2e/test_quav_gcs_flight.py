@@ -1,0 +1,69 @@
+"""quav-gcs (the installed command, one process per call) flies the two-process SITL as fast as lockstep
+goes: upload a short mission file, download it back, arm, start, status, wait for the end on the
+vehicle's clock, land, wait for the automatic disarm. Refusals come back as exit 1 with the vehicle's
+reason; every process is stopped by PID by the `sitl` fixture."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gcs_tools import mission_files as mf
+from quav_wire.transport import free_port
+
+pytestmark = pytest.mark.e2e
+
+
+def quav_gcs(port: int, *argv: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("quav-gcs")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "gcs_tools.cli"]
+    return subprocess.run(cmd + ["--listen", f"127.0.0.1:{port}", "--connect-timeout", "20", *argv],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_quav_gcs_flies_a_short_mission_lands_and_disarms(sitl, tmp_path):
+    mission = tmp_path / "short.json"
+    mission.write_text(json.dumps([
+        {"command": "line", "delta": [0.5, 0.25, 0.0], "duration": 3.0, "hold": 0.5, "yaw": 0.0},
+        {"command": "hold", "time": 1.0}]))
+    port = free_port("udp")
+    vehicle = sitl(scenario="S1", speed=0.0, gcs_ports=[port])
+
+    def ok(*argv, **kw) -> str:
+        r = quav_gcs(port, *argv, **kw)
+        assert r.returncode == 0, (argv, r.returncode, r.stdout, r.stderr, vehicle.dead())
+        return r.stdout
+
+    def status() -> dict:
+        return json.loads(ok("status", "--json"))
+
+    assert status()["mission"]["state"] == "NO_MISSION"
+    r = quav_gcs(port, "start")
+    assert r.returncode == 1 and "not armed" in r.stderr, r
+    assert "uploaded 2 items" in ok("mission", "upload", str(mission))
+    down = tmp_path / "down.txt"
+    ok("mission", "download", "-o", str(down))
+    key = lambda it: (it.seq, it.frame, it.command, it.x, it.y, it.z, it.param1, it.param2)  # noqa: E731
+    assert [key(it) for it in mf.read_mission_file(down)] == [key(it) for it in mf.read_mission_file(mission)]
+    assert "armed" in ok("arm")
+    ok("start")
+    d = status()
+    assert d["mode"] == "mission" and d["armed"] and d["mission"]["state"] == "ACTIVE", d
+    r = quav_gcs(port, "disarm")
+    assert r.returncode == 1 and "refusing to disarm in the air" in r.stderr, r
+    assert ok("wait", "--for", "complete", "--timeout", "30").startswith("complete at vehicle time")
+    ok("wait", "--for", "hold", "--timeout", "5")
+    d = status()
+    assert d["mission"]["state"] == "COMPLETE" and d["mode"] == "hold", d
+    x, y, z = d["position_ned_m"]
+    assert abs(x - 0.5) < 0.01 and abs(y - 0.25) < 0.01 and abs(z + 2.0) < 0.01, d
+    ok("land")
+    ok("wait", "--for", "disarmed", "--timeout", "60")
+    d = status()
+    assert d["armed"] is False and d["landed_state"] == "ON_GROUND", d
+    assert d["position_ned_m"][2] > -0.15, d
+    codes = vehicle.stop()
+    assert codes == {"autopilot": 0, "plant": 0}, codes
