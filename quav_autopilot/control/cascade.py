@@ -33,7 +33,8 @@ class FlightController:
         if cfg.filter_kind == "feedforward":
             self.filter = FeedforwardAttitudeReference(dt, cfg.mass, cfg.g, cfg.filter_omega_n, cfg.filter_zeta)
         else:
-            self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta)
+            self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta,
+                                                  cfg.filter_max_rate, cfg.filter_max_acc)
         self._ff = cfg.filter_kind == "feedforward"
         self.estimator = WrenchEstimator(cfg.mass, cfg.inertia, cfg.g, dt, cfg.estimator_coefficients,
                                          cfg.torque_model)

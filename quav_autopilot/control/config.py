@@ -50,6 +50,8 @@ SCHEMA = {
         "kind": Field("str", default="difference", choices=("difference", "filter", "feedforward")),
         "omega_n": Field("float", default=300.0, lo=1.0, hi=1e5, doc="rad/s"),
         "zeta": Field("float", default=1.0, lo=0.05, hi=10.0),
+        "max_rate": Field("float", default=3.0, lo=0.01, hi=1e6, doc="rad/s, limit of phi_d/theta_d rates"),
+        "max_acc": Field("float", default=30.0, lo=0.01, hi=1e9, doc="rad/s^2, limit of their accelerations"),
     },
     "estimator": {
         "coefficients": Field("floats", default=(100.0,), lo=1e-9, hi=1e12, doc="c0..c_{r-1}"),
@@ -79,6 +81,8 @@ class ControllerConfig:
     filter_kind: str
     filter_omega_n: float
     filter_zeta: float
+    filter_max_rate: float
+    filter_max_acc: float
     estimator_coefficients: tuple[float, ...]
     estimator_feedback: bool
     torque_model: str
@@ -113,7 +117,8 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
         control_hz=c["rates"]["control_hz"], outer_divider=c["rates"]["outer_divider"],
         outer=gains(c["outer"]), inner=gains(c["inner"]),
         filter_kind=c["reference_filter"]["kind"], filter_omega_n=c["reference_filter"]["omega_n"],
-        filter_zeta=c["reference_filter"]["zeta"],
+        filter_zeta=c["reference_filter"]["zeta"], filter_max_rate=c["reference_filter"]["max_rate"],
+        filter_max_acc=c["reference_filter"]["max_acc"],
         estimator_coefficients=c["estimator"]["coefficients"],
         estimator_feedback=c["estimator"]["feedback"], torque_model=c["estimator"]["torque_model"],
         omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"], raw=raw,

@@ -5,9 +5,12 @@ u_T = cT sum(w_i^2), tau_x = l cT (w4^2 - w2^2), tau_y = l cT (w1^2 - w3^2),
 tau_z = cQ (-w1^2 + w2^2 - w3^2 + w4^2).
 
 When a demand needs some w_i^2 outside [w_min^2, w_max^2] the mixer gives up authority in this order,
-each only as far as needed: (1) yaw torque is scaled towards zero; (2) collective thrust is shifted so
-that roll and pitch torques still fit; (3) roll and pitch are scaled down together; what is left is
-clipped. `saturated` tells whether any of this happened. The wire command is u_i = w_i / w_max.
+each only as far as needed: (1) yaw torque is scaled towards zero; (2) collective thrust is shifted, by
+at most COLLECTIVE_SHIFT (30 %) of the demand, so that roll and pitch torques still fit; (3) with the
+collective at the nearest value in that band, roll and pitch are scaled down together; what is left is
+clipped. A brief spike of attitude demand thus costs attitude authority, never the thrust that keeps the
+vehicle up (dropping the collective to zero to serve a torque spike makes the vehicle fall out of
+control). `saturated` tells whether any of this happened. The wire command is u_i = w_i / w_max.
 """
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ from math import sqrt
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
+COLLECTIVE_SHIFT = 0.3      # how far (fraction of the demand) the collective may move to keep roll/pitch
 
 
 def allocate(c_t: float, c_q: float, arm: float, w2: Vec4) -> tuple[float, Vec3]:
@@ -62,15 +66,24 @@ class Mixer:
         # (2) collective: w_i = A/4 + r_i with r_i the roll/pitch part
         r = (C / 2.0, -B / 2.0, -C / 2.0, B / 2.0)
         a_lo, a_hi = 4.0 * (lo - min(r)), 4.0 * (hi - max(r))
-        if a_lo <= a_hi:
-            A = min(max(A, a_lo), a_hi)
+        band_lo = max(4.0 * lo, A * (1.0 - COLLECTIVE_SHIFT))
+        band_hi = min(4.0 * hi, A * (1.0 + COLLECTIVE_SHIFT))
+        if band_lo > band_hi:                      # the demand itself is outside the rotors' range
+            band_lo = band_hi = min(max(A, 4.0 * lo), 4.0 * hi)
+        if max(a_lo, band_lo) <= min(a_hi, band_hi):
+            A = min(max(A, a_lo, band_lo), a_hi, band_hi)
             return _clip(_solve(A, B, C, 0.0), lo, hi)
-        # (3) roll and pitch scaled to the span available, centred in the range
-        span = max(r) - min(r)
-        k = (hi - lo) / span
-        B, C = B * k, C * k
-        A = 2.0 * (lo + hi)
-        return _clip(_solve(A, B, C, 0.0), lo, hi)
+        # (3) collective as close as the band allows, roll and pitch scaled to what is left around it
+        A = band_lo if a_lo > band_hi else band_hi
+        q = A / 4.0
+        k = 1.0
+        for ri in r:
+            if ri > 0.0:
+                k = min(k, (hi - q) / ri)
+            elif ri < 0.0:
+                k = min(k, (q - lo) / -ri)
+        k = max(k, 0.0)
+        return _clip(_solve(A, B * k, C * k, 0.0), lo, hi)
 
     def speeds(self, thrust: float, tau: Vec3) -> Vec4:
         """Rotor speed magnitudes [rad/s]."""

@@ -4,7 +4,10 @@ phi_d and theta_d come out of the outer loop (they depend on feedback), so their
 second derivatives cannot come from the planner. Three documented choices:
 
 - "difference": backward differences at the control rate (no lag beyond half a sample; the
-  inner loop tracks phi_d, theta_d themselves);
+  inner loop tracks phi_d, theta_d themselves). Differences turn any step of phi_d (a reference that
+  jumps at a mode switch, a repeated or late sample on a free-running link) into a spike of 1/dt^2, so
+  the rate and acceleration are limited (max_rate, max_acc: the paper's missions need at most 0.054
+  rad/s and 2.9 rad/s^2, the defaults are 3 rad/s and 30 rad/s^2) and each clipped step counted;
 - "feedforward": see FeedforwardAttitudeReference below;
 - "filter": a second-order low-pass per channel, y'' = wn^2 (u - y) - 2 zeta wn y', discretised
   exactly (zero-order hold) at the control period; the inner loop tracks the filtered y with its
@@ -42,13 +45,16 @@ def _expm2(a11: float, a12: float, a21: float, a22: float) -> tuple[float, float
 class AttitudeReferenceFilter:
     """Turns the outer loop's (phi_d, theta_d) into (value, rate, acceleration) for the inner loop."""
 
-    __slots__ = ("kind", "dt", "wn", "zeta", "_phi", "_gam", "_state", "_started")
+    __slots__ = ("kind", "dt", "wn", "zeta", "_phi", "_gam", "_state", "_started", "max_rate", "max_acc", "clipped")
 
-    def __init__(self, kind: str, dt: float, omega_n: float = 300.0, zeta: float = 1.0):
+    def __init__(self, kind: str, dt: float, omega_n: float = 300.0, zeta: float = 1.0,
+                 max_rate: float = float("inf"), max_acc: float = float("inf")):
         if kind not in ("difference", "filter"):
             raise ValueError(f"unknown reference filter kind {kind!r}")
         self.kind = kind
         self.dt = dt
+        self.max_rate, self.max_acc = max_rate, max_acc
+        self.clipped = 0
         self.wn = omega_n
         self.zeta = zeta
         a21, a22 = -omega_n * omega_n, -2.0 * zeta * omega_n
@@ -77,8 +83,15 @@ class AttitudeReferenceFilter:
             inv = 1.0 / self.dt
             r1 = (phi_d - st[0]) * inv
             r2 = (theta_d - st[3]) * inv
+            lr, la = self.max_rate, self.max_acc
+            if r1 > lr or r1 < -lr or r2 > lr or r2 < -lr:
+                r1, r2 = max(-lr, min(lr, r1)), max(-lr, min(lr, r2))
+                self.clipped += 1
             acc1 = (r1 - st[1]) * inv
             acc2 = (r2 - st[4]) * inv
+            if acc1 > la or acc1 < -la or acc2 > la or acc2 < -la:
+                acc1, acc2 = max(-la, min(la, acc1)), max(-la, min(la, acc2))
+                self.clipped += 1
             st[0], st[1], st[3], st[4] = phi_d, r1, theta_d, r2
             return (phi_d, theta_d), (r1, r2), (acc1, acc2)
         p11, p12, p21, p22 = self._phi

@@ -18,6 +18,7 @@ from typing import Callable, Sequence
 
 from ..estimation.state import VehicleState
 from ..guidance import LineItem, Mission
+from ..guidance.brake import BrakeToRest, PlanSequence, is_moving
 from ..guidance.reference import Reference
 
 
@@ -214,7 +215,7 @@ class Supervisor:
         if not 0 <= first < len(self.plan_items):
             return Result.DENIED, f"mission: no item {first}"
         items = self.plan_items[first:]
-        start, yaw = self._here(s), self._yaw_here(s)
+        brake, start, yaw = self._stop_point(s)
         try:
             mission = self.build_mission(items, start, yaw)
         except ValueError as exc:
@@ -230,6 +231,8 @@ class Supervisor:
             mission = self.build_mission(items, target, yaw)
             mission = Mission(start, [climb, *mission.items], yaw)
             seqs = [-1, *seqs]          # the automatic climb is no mission item: nothing to report
+        if brake is not None:
+            mission, seqs = PlanSequence([brake, mission]), [-1, *seqs]
         self.mission_done = False
         self._plan_replaced_in_flight = False
         self._start_plan(t, mission, Mode.MISSION, seqs=seqs, lands=lands)
@@ -240,23 +243,27 @@ class Supervisor:
         if not self.armed:
             self._set_mode(Mode.HOLD)
             return Result.ACCEPTED, "hold"
-        self._enter_hold(t, self._here(s), self._yaw_here(s))
+        brake, start, yaw = self._stop_point(s)
+        if brake is None:
+            self._enter_hold(t, start, yaw)
+        else:
+            self._start_plan(t, PlanSequence([brake, Mission(start, [], yaw)]), Mode.HOLD, seqs=[], lands=False)
         return Result.ACCEPTED, "holding"
 
     def land(self, t: float, s: VehicleState) -> tuple[Result, str]:
         if not self.armed:
             return Result.DENIED, "land: not armed"
-        start = self._here(s)
+        brake, start, yaw = self._stop_point(s)
         target = (start[0], start[1], self.cfg.home[2])
         items = [LineItem(duration=_rest_time(abs(target[2] - start[2]), self.cfg.descent_speed), to=target)]
-        self._start_plan(t, Mission(start, items, self._yaw_here(s)), Mode.LAND, seqs=[], lands=True)
+        self._start_plan(t, self._after(brake, Mission(start, items, yaw)), Mode.LAND, seqs=[], lands=True)
         return Result.ACCEPTED, "landing"
 
     def rtl(self, t: float, s: VehicleState) -> tuple[Result, str]:
         if not self.armed:
             return Result.DENIED, "RTL: not armed"
         h = self.cfg.home
-        start = self._here(s)
+        brake, start, yaw = self._stop_point(s)
         z = min(start[2], h[2] - self.cfg.rtl_alt)
         up = (start[0], start[1], z)
         over = (h[0], h[1], z)
@@ -267,7 +274,7 @@ class Supervisor:
         if dist > 1e-3:
             items.append(LineItem(duration=_rest_time(dist, self.cfg.cruise_speed), to=over))
         items.append(LineItem(duration=_rest_time(abs(h[2] - z), self.cfg.descent_speed), to=(h[0], h[1], h[2])))
-        self._start_plan(t, Mission(start, items, self._yaw_here(s)), Mode.RTL, seqs=[], lands=True)
+        self._start_plan(t, self._after(brake, Mission(start, items, yaw)), Mode.RTL, seqs=[], lands=True)
         return Result.ACCEPTED, "returning to launch"
 
     def set_current(self, seq: int) -> bool:
@@ -339,6 +346,20 @@ class Supervisor:
         if seq != self.current_seq:
             self.current_seq = seq
             self.events.append(Event("current", seq))
+
+    def _stop_point(self, s: VehicleState):
+        """(brake, start, yaw): a new manoeuvre starts where the reference in force comes to rest. When it
+        is moving, a BrakeToRest leads there without a jump (the paper's loop saturates on a 1e-3 m/s
+        step of the reference); at rest, brake is None and the start is the reference point itself."""
+        ref = self._last_ref if self._plan is not None else None
+        if is_moving(ref):
+            brake = BrakeToRest(ref)
+            return brake, brake.end, brake.end_ref.yaw
+        return None, self._here(s), self._yaw_here(s)
+
+    @staticmethod
+    def _after(brake, plan):
+        return plan if brake is None else PlanSequence([brake, plan])
 
     def _here(self, s: VehicleState):
         """Where the next manoeuvre starts: the reference point in force (continuity), else the estimate."""

@@ -174,10 +174,6 @@ def test_mavproxy_uploads_arms_and_starts_the_paper_mission(mavproxy_installed, 
               + " | ".join(sorted({ln for ln in mav_lines if ln.startswith(("AP:", "fence", "Arming"))})))
 
 
-@pytest.mark.xfail(strict=True, reason="vehicle bug found with MAVProxy: HOLD entered while a mission item is "
-                   "moving steps the reference's velocity/acceleration to rest; the inner loop's backward "
-                   "differences of the desired attitude turn that into a torque spike, the mixer sheds "
-                   "collective thrust and the vehicle diverges (hundreds of metres in 3 s)")
 def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, processes, tmp_path):
     """`long DO_SET_MODE 29 4 3` (AUTO.LOITER = our HOLD) 2 s into the first helix: the vehicle must
     stop and stay near where it was (here: within 0.1 m for 2 s of vehicle time)."""

@@ -442,8 +442,16 @@ def test_hold_mid_mission_holds_the_reference_point():
     n0 = len(kin.refs)
     kin.run(30.0)
     held = [r for _, r in kin.refs[n0:]]
-    assert held[0].p == last.p and held[0].yaw == last.yaw           # continuous at the switch
-    assert all(r.p == last.p and r.v == (0.0, 0.0, 0.0) and r.yaw == last.yaw for r in held)
+    # continuous at the switch: the reference brakes from where it was, with its velocity and acceleration
+    first = held[0]
+    assert math.dist(first.p, last.p) < 0.01 and math.dist(first.v, last.v) < 0.02
+    assert math.dist(first.a, last.a) < 0.05 and abs(first.yaw - last.yaw) < 0.01
+    # then it comes to rest near the switch point and stays there
+    rest = held[-1]
+    assert rest.v == (0.0, 0.0, 0.0) and math.dist(rest.p, last.p) < 0.5
+    assert all(r.p == rest.p and r.yaw == rest.yaw for r in held[-100:])
+    speeds = [math.hypot(*r.v) for r in held]
+    assert max(speeds) <= math.hypot(*last.v) * 1.05          # braking, not accelerating away
     assert sup.mode == Mode.HOLD and not sup.mission_done
     assert kin.events("reached") == [] and "mission complete" not in kin.texts()
     assert sup.current_seq == 0
