@@ -50,6 +50,7 @@ class Autopilot:
             lambda items, start, yaw: mission_from_items(items, start, yaw, home_lla[:2], **speeds))
         self.clock = SimClock()
         self.clock_rt = MonotonicClock() if not cfg.lockstep else None
+        self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
         self.parser = FrameParser()
@@ -109,8 +110,9 @@ class Autopilot:
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
         if now_us is not None:
+            self.new_state = False
             if state_rec is not None:
-                self._take_state(state_rec, self.sync.local_us(state_rec.time_usec, now_us) * 1e-6)
+                self.new_state = self._take_state(state_rec, self.sync.local_us(state_rec.time_usec, now_us) * 1e-6)
             if sample_us is not None:
                 self.sensor_samples += 1
             return None
@@ -130,13 +132,18 @@ class Autopilot:
         self._new_sample = True
         return self.actuator_message(sample_us)
 
-    def _take_state(self, rec, t: float) -> None:
+    def _take_state(self, rec, t: float) -> bool:
+        """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
         if self.cfg.state_source == "odometry":
             s = from_odometry(rec, t, self.source_stats)
         else:
             s = from_ground_truth(rec, t, self._origin_lla(), self.source_stats)
-        if s is not None:
-            self.state = self.smoother(s) if self.smoother is not None else s
+        if s is None:
+            return False
+        if self.state is not None and s.t <= self.state.t:
+            return False                      # a duplicate or reordered sample: nothing new
+        self.state = self.smoother(s) if self.smoother is not None else s
+        return True
 
     def _origin_lla(self):
         lat, lon, alt = self.cfg.home_lla

@@ -64,33 +64,42 @@ def run_lockstep(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
 
 
 def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: float, log=print) -> int:
-    """Rate groups on the monotonic clock; the latest state from the plant is used at each tick."""
+    """Real time: the control step runs on each new state sample as it arrives (as PX4's rate controller
+    runs on each new gyro sample), stamped on our monotonic clock; if none comes within 1.5 control
+    periods, it runs anyway on that clock (the supervisor sees the state go stale). Telemetry and the
+    GCS side run on the same clock."""
     clock = ap.clock_rt
     period_us = ap.control_group.period_us
-    next_us = clock.now_us
+    last_ctrl_us = clock.now_us
+    next_gcs_us = 0
     last_data = time.monotonic()
     last_kick = 0.0
     while not stop.requested:
-        now_us = clock.now_us
         if ap.sensor_samples == 0 and time.monotonic() - last_kick > 0.2:
             hil.send(ap.kick())
             last_kick = time.monotonic()
-        if now_us >= next_us:
-            ap.jitter.add((now_us - next_us) * 1e-6)
-            late = (now_us - next_us) // period_us
-            next_us += (late + 1) * period_us
-            t = now_us * 1e-6
-            ap.control_tick(t)
-            hil.send(ap.actuator_message(now_us))
-            ap.after_step(t)
-            _service_gcs(ap, ep, t)
-            continue
-        wait = (next_us - clock.now_us) * 1e-6
-        data = hil.recv(max(0.0, wait - 0.0002))
+        wait_us = last_ctrl_us + (3 * period_us) // 2 - clock.now_us
+        data = hil.recv(max(0.0, wait_us * 1e-6))
+        now_us = clock.now_us
         if data is not None:
             last_data = time.monotonic()
-            ap.on_hil(data, clock.now_us)
+            ap.on_hil(data, now_us)
+            if not ap.new_state:
+                continue
         elif time.monotonic() - last_data > silence_s:
             log(f"autopilot: no HIL data from the plant for {silence_s:.1f} s; stopping")
             return EXIT_SILENT
+        elif now_us - last_ctrl_us < (3 * period_us) // 2:
+            continue
+        ap.jitter.add(max(0.0, (now_us - last_ctrl_us - period_us) * 1e-6))
+        last_ctrl_us = now_us
+        # the step belongs to the measurement: the reference is taken at the state's own time, so the
+        # transport's jitter never shows up as a tracking error (0.5 m/s x 0.2 ms is 1e-4 m here)
+        t = ap.state.t if data is not None and ap.state is not None else now_us * 1e-6
+        ap.control_tick(t)
+        hil.send(ap.actuator_message(now_us))
+        ap.after_step(t)
+        if now_us >= next_gcs_us:
+            next_gcs_us = now_us + GCS_PERIOD_US
+            _service_gcs(ap, ep, t)
     return EXIT_OK
