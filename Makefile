@@ -9,14 +9,19 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install -q --disable-pip-version-check -e '.[test]'
 	touch $@
 
+# MAVProxy, headless (its GUI dependencies are ~850 MB and never imported), for the interop tests
+$(BIN)/.interop: $(BIN)/.installed scripts/install-interop.sh
+	scripts/install-interop.sh $(VENV)
+	touch $@
+
 .PHONY: sitl test offline bench
 sitl: $(BIN)/.installed
-	$(BIN)/quav-sitl offline --scenario S1
+	$(BIN)/quav-sitl run --scenario S1
 
 offline: $(BIN)/.installed
 	for s in S1 S2 S3 S4 S5; do $(BIN)/quav-sitl offline --scenario $$s || exit 1; done
 
-test: $(BIN)/.installed
+test: $(BIN)/.interop
 	$(BIN)/python -m pytest -q
 
 bench: $(BIN)/.installed

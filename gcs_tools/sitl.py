@@ -34,6 +34,7 @@ class SitlOptions:
     instance: int = 0
     free_ports: bool = False            # pick free loopback ports (tests) instead of the instance's defaults
     controller_set: dict = field(default_factory=dict)
+    profile: str | None = None              # gain profile; default: paper in lockstep, robust without
     autopilot_args: list = field(default_factory=list)
     plant_args: list = field(default_factory=list)
     log_rate: float | None = 100.0           # Hz of the logs' full-state channels (the summary is full rate)
@@ -131,6 +132,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     plant_argv += list(o.plant_args)
     ap_argv = _bin("quav-autopilot") + [
         "--instance", str(o.instance), "--transport", o.transport, "--inertia", o.inertia,
+        "--profile", o.profile or ("paper" if o.lockstep else "robust"),
         "--gcs-port", str(ports.gcs_vehicle), "--gcs-remote", f"127.0.0.1:{ports.gcs_listen}",
         "--out", str(out / "autopilot.mcap"), "--silence-timeout", "30", "--hil-port", str(ports.hil_autopilot)]
     if not o.free_ports:
@@ -151,7 +153,8 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     timeout = o.mission_timeout_s or (mission.duration + 60.0)
 
     summary: dict = {"scenario": sc.name, "inertia": o.inertia, "transport": o.transport,
-                     "lockstep": o.lockstep, "speed": o.speed}
+                     "lockstep": o.lockstep, "speed": o.speed,
+                     "profile": o.profile or ("paper" if o.lockstep else "robust")}
     wall0 = time.monotonic()
     plant = Process("plant", plant_argv, out / "plant.log")
     ap = Process("autopilot", ap_argv, out / "autopilot.log")

@@ -25,7 +25,8 @@ def _parse_set(values: list[str]) -> dict:
 def cmd_offline(args: argparse.Namespace) -> int:
     from .offline import build_run, fly, record_to
 
-    run = build_run(args.scenario, args.inertia, _parse_set(args.set), args.delay)
+    from quav_autopilot.control.config import load_profile
+    run = build_run(args.scenario, args.inertia, {**load_profile(args.profile), **_parse_set(args.set)}, args.delay)
     started = time.perf_counter()
     if args.out:
         with record_to(args.out, run) as hook:
@@ -61,7 +62,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     o = SitlOptions(scenario=args.scenario, transport=args.transport, lockstep=not args.no_lockstep,
                     speed=args.speed if args.speed is not None else (0.0 if not args.no_lockstep else 1.0),
                     inertia=args.inertia, out=args.out, instance=args.instance, free_ports=args.free_ports,
-                    controller_set=_parse_set(args.set), log_rate=args.log_rate if args.log_rate is not None else 100.0,
+                    controller_set=_parse_set(args.set), profile=args.profile,
+                    log_rate=args.log_rate if args.log_rate is not None else 100.0,
                     quiet=args.json)
     status, summary = fly_sitl(o)
     if args.json:
@@ -84,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     off.add_argument("--duration", type=float, help="seconds of mission to fly (default: all of it)")
     off.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay (the paper had 1)")
+    off.add_argument("--profile", default="paper", help="gain profile: paper (default), robust, or a file")
     off.add_argument("--set", action="append", metavar="NAME=VALUE",
                      help="controller setting, e.g. --set estimator.feedback=true --set inner.epsilon=[1,1,1]")
     off.set_defaults(func=cmd_offline)
@@ -99,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--log-rate", type=float, help="Hz of the state/control log channels (default 100; the summary is always full rate)")
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.add_argument("--set", action="append", metavar="NAME=VALUE", help="controller setting")
+    run.add_argument("--profile", help="gain profile: paper or robust (default: paper in lockstep, robust without)")
     run.set_defaults(func=cmd_run)
     tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")
     tab.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay")

@@ -30,8 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-lockstep", action="store_true", help="run on the host's clock instead of HIL time")
     p.add_argument("--state-source", choices=("odometry", "ground_truth"))
     p.add_argument("--inertia", choices=("table", "as-simulated"), help="the controller's inertia set")
+    p.add_argument("--profile", default="paper",
+                   help="controller gain profile: paper (default), robust (free-running links) or a TOML file")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
-                   help="controller setting, e.g. estimator.feedback=true")
+                   help="controller setting, e.g. estimator.feedback=true (applied over the profile)")
     p.add_argument("--out", help="write autopilot.mcap here")
     p.add_argument("--log-rate", type=float, help="Hz of the control channels in the log (default 1000)")
     p.add_argument("--silence-timeout", type=float, help="wall seconds without HIL data before giving up")
@@ -57,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args) -> int:
     from .config import autopilot_config
-    from .control.config import controller_config, load_controller_config
+    from .control.config import controller_config, load_controller_config, load_profile
 
     over = {}
     if args.transport:
@@ -84,7 +86,7 @@ def _run(args) -> int:
         cfg = _replace(cfg, plant_port=args.plant_port)
     if args.instance and args.gcs_port is not None:
         cfg = _replace(cfg, gcs_local_port=args.gcs_port)
-    c_over = {}
+    c_over = dict(load_profile(args.profile))
     for item in args.set:
         key, sep, raw = item.partition("=")
         if not sep:

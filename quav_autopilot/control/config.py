@@ -127,3 +127,30 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
 
 def load_controller_config(path: str, overrides: Mapping[str, Any] | None = None) -> ControllerConfig:
     return controller_config(load_toml(path), str(path), overrides)
+
+
+PROFILE_SCHEMA = {"description": Field("str", default=""), "overrides": Field("table", default={})}
+
+
+def profile_names() -> list[str]:
+    root = resources.files("quav_autopilot.data").joinpath("profiles")
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def load_profile(name_or_path: str) -> dict:
+    """Dotted controller overrides of a gain profile: a packaged one (paper, robust) or a TOML file
+    with [overrides]; checked when applied (a bad field names the profile file)."""
+    from pathlib import Path
+
+    if name_or_path in profile_names():
+        ref = resources.files("quav_autopilot.data").joinpath("profiles", f"{name_or_path}.toml")
+        source = f"profiles/{name_or_path}.toml"
+        data = load_toml(ref)
+    else:
+        if not Path(name_or_path).exists():
+            raise ConfigError(name_or_path, "", f"no such profile (packaged: {', '.join(profile_names())})")
+        source, data = name_or_path, load_toml(name_or_path)
+    c = parse(data, PROFILE_SCHEMA, source)
+    over = dict(c["overrides"])
+    controller_config(overrides=over, source=source)      # fail early, naming the profile
+    return over

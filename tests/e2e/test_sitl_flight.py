@@ -101,14 +101,17 @@ def test_ground_start_takes_off_flies_lands_and_disarms(tmp_path):
 
 
 def test_free_running_at_real_time_flies_s5_stably(tmp_path):
-    """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would."""
+    """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would, with
+    the robust gain profile (the paper's gains tolerate about one period of latency; see profiles/)."""
     status, s = fly(SitlOptions(scenario="S5", lockstep=False, speed=1.0, out=str(tmp_path), free_ports=True,
                                 quiet=True))
-    assert status == 0
+    assert status == 0 and s["profile"] == "robust"
     check_clean_exit(s)
     assert s["sim_s"] == pytest.approx(150.0, rel=0.05)
-    # stable: the paper's gains track the whole mission with errors far below a centimetre
-    assert max(s["peak"]["pos"]) < 5e-3 and max(s["peak"]["att"]) < 2e-2
+    # stable over the whole mission: errors of millimetres (about 6 mm peak at the S5 step)
+    assert max(s["peak"]["pos"]) < 2e-2 and max(s["peak"]["att"]) < 5e-2
+    assert max(s["after_2s_peak"]["pos"]) < 1e-2
+    assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.02)
     assert s["autopilot_stats"]["jitter"]["samples"] > 100000
 
 

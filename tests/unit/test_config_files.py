@@ -85,3 +85,32 @@ def test_nan_state_or_reference_never_enters_the_controller():
     bad_ref = type(ref)(ref.p, ref.v, (0.0, math.nan, 0.0), ref.j, ref.yaw, ref.yaw_rate, ref.yaw_acc)
     with pytest.raises(NonFiniteInput):
         ctrl.step(good, bad_ref)
+
+
+def test_gain_profiles():
+    from quav_autopilot.control.config import load_profile, profile_names
+    assert {"paper", "robust"} <= set(profile_names())
+    assert load_profile("paper") == {}
+    robust = controller_config(overrides=load_profile("robust"))
+    assert robust.inner.k1 == (40.0, 40.0, 40.0) and robust.estimator_coefficients == (20.0,)
+    with pytest.raises(ConfigError, match="no such profile"):
+        load_profile("fast")
+
+
+def test_bad_profile_names_the_file(tmp_path):
+    from quav_autopilot.control.config import load_profile
+    path = tmp_path / "p.toml"
+    path.write_text('[overrides]\n"inner.k1" = [1.0, 2.0]\n')
+    with pytest.raises(ConfigError) as err:
+        load_profile(str(path))
+    assert err.value.field == "inner.k1" and str(path) in str(err.value)
+
+
+def test_robust_profile_tolerates_ten_milliseconds_of_delay():
+    """The reason for the robust profile: the paper's gains diverge with a few periods of latency."""
+    from gcs_tools.offline import build_run, fly
+    from quav_autopilot.control.config import load_profile
+    s = fly(build_run("S5", controller_overrides=load_profile("robust"), actuation_delay=10), duration=20.0)
+    assert max(s["peak"]["pos"]) < 2e-2
+    paper = fly(build_run("S5", actuation_delay=3), duration=5.0)
+    assert max(paper["peak"]["pos"]) > 1.0          # diverged
