@@ -37,20 +37,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write autopilot.mcap here")
     p.add_argument("--log-rate", type=float, help="Hz of the control channels in the log (default 1000)")
     p.add_argument("--silence-timeout", type=float, help="wall seconds without HIL data before giving up")
-    p.add_argument("--profile", metavar="FILE", help="write a cProfile of the run here (development)")
+    p.add_argument("--cprofile", metavar="FILE", help="write a cProfile of the run here (development)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.profile:
+        if args.cprofile:
             import cProfile
             prof = cProfile.Profile()
             try:
                 return prof.runcall(_run, args)
             finally:
-                prof.dump_stats(args.profile)
+                prof.dump_stats(args.cprofile)
         return _run(args)
     except ConfigError as exc:
         print(f"quav-autopilot: {exc}", file=sys.stderr)
