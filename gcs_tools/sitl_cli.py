@@ -62,7 +62,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     o = SitlOptions(scenario=args.scenario, transport=args.transport, lockstep=not args.no_lockstep,
                     speed=args.speed if args.speed is not None else (0.0 if not args.no_lockstep else 1.0),
                     inertia=args.inertia, out=args.out, instance=args.instance, free_ports=args.free_ports,
-                    controller_set=_parse_set(args.set), profile=args.profile,
+                    controller_set=_parse_set(args.set), profile=args.profile, spin_us=args.spin_us,
                     log_rate=args.log_rate if args.log_rate is not None else 100.0,
                     quiet=args.json)
     status, summary = fly_sitl(o)
@@ -102,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--log-rate", type=float, help="Hz of the state/control log channels (default 100; the summary is always full rate)")
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.add_argument("--set", action="append", metavar="NAME=VALUE", help="controller setting")
+    run.add_argument("--spin-us", type=float, default=300.0,
+                     help="UDP lockstep: both processes busy-poll this long before sleeping (default 300; 0 off)")
     run.add_argument("--profile", help="gain profile: paper or robust (default: paper in lockstep, robust without)")
     run.set_defaults(func=cmd_run)
     tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")

@@ -24,6 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant-port", type=int, help="the plant's UDP port (default 14600 + N)")
     p.add_argument("--zenoh-endpoint", help="the plant's Zenoh endpoint (default tcp/127.0.0.1:7447 + N)")
     p.add_argument("--hil-port", type=int, default=0, help="our local UDP port on the HIL link (default: any free)")
+    p.add_argument("--spin-us", type=float, default=0.0,
+                   help="UDP HIL: busy-poll this many us before sleeping (lockstep speed-up; default 0)")
     p.add_argument("--gcs-port", type=int, help="our GCS UDP port (default 18570 + N; 0 = any free port)")
     p.add_argument("--gcs-remote", action="append", metavar="HOST:PORT",
                    help="where telemetry goes (repeatable; default 127.0.0.1:14550 and 127.0.0.1:14540 + N)")
@@ -96,7 +98,7 @@ def _run(args) -> int:
         c_over["model.inertia"] = args.inertia
     ctrl = (load_controller_config(args.controller, c_over) if args.controller
             else controller_config(overrides=c_over))
-    return serve(cfg, ctrl, args.out, " ".join(sys.argv), hil_port=args.hil_port)
+    return serve(cfg, ctrl, args.out, " ".join(sys.argv), hil_port=args.hil_port, spin_us=max(0.0, args.spin_us))
 
 
 def _replace(cfg, **kw):
@@ -104,7 +106,7 @@ def _replace(cfg, **kw):
     return replace(cfg, **kw)
 
 
-def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0) -> int:
+def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0, spin_us: float = 0.0) -> int:
     """Open the links and the log, run the loop until stopped, write the summary."""
     from quav_wire.transport import UdpLink, ZenohLink
 
@@ -127,7 +129,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0)
                   config=GcsConfig(home_lla=tuple(cfg.home_lla)))
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
-        hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port))
+        hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)
     else:
         hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False)
     ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)

@@ -86,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="physics (and HIL_SENSOR) rate [Hz], a whole number of us per step (default 1000)")
     g.add_argument("--duration", type=_positive_float("--duration"), default=None,
                    help="stop after this many simulated seconds (default: run until stopped)")
+    g.add_argument("--spin-us", type=float, default=0.0,
+                   help="UDP: busy-poll this many us before sleeping while waiting (lockstep speed-up; default 0)")
     g.add_argument("--timeout", type=_positive_float("--timeout"), default=10.0,
                    help="stop (exit 3) if the autopilot is silent this many wall seconds (default 10)")
     g = p.add_argument_group("log")
@@ -132,7 +134,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
                      instance=args.instance, transport=args.transport, port=args.port,
                      zenoh_endpoint=args.zenoh_endpoint, lockstep=args.lockstep, speed=args.speed,
                      rate_hz=args.rate, duration_s=args.duration, timeout_s=args.timeout, out=out,
-                     log_rate_hz=args.log_rate, integrator=args.integrator,
+                     log_rate_hz=args.log_rate, integrator=args.integrator, spin_us=max(0.0, args.spin_us),
                      command_line=["quav-plant", *argv])
 
 

@@ -71,12 +71,30 @@ class PlantUdp:
         self.address = sock.getsockname()[:2]
         self.describe = f"udp {self.address[0]}:{self.address[1]}"
 
+    spin_s = 0.0     # > 0: poll the socket this long before sleeping in poll() (lockstep speed-up)
+
     def recv(self, timeout_s: float | None = 0.0):
         try:
             data, src = self._recvfrom(65536)
         except BlockingIOError:
             if timeout_s is not None and timeout_s <= 0.0:
                 return None
+            if self.spin_s > 0.0:
+                end = time.perf_counter() + self.spin_s
+                got = None
+                while time.perf_counter() < end:
+                    try:
+                        got = self._recvfrom(65536)
+                        break
+                    except BlockingIOError:
+                        continue
+                if got is not None:
+                    data, src = got
+                    self.source = src
+                    st = self.stats
+                    st.received += 1
+                    st.bytes_received += len(data)
+                    return data
             deadline = None if timeout_s is None else time.monotonic() + timeout_s
             while True:
                 left = None if deadline is None else deadline - time.monotonic()
@@ -165,10 +183,15 @@ class PlantTcp:
 
 
 def open_link(transport: str, *, sysid: int, instance: int = 0, port: int | None = None,
-              zenoh_endpoint: str | None = None, host: str = "127.0.0.1"):
-    """The plant's link for `transport` ("udp", "zenoh", "tcp"); OSError / ValueError on failure."""
+              zenoh_endpoint: str | None = None, host: str = "127.0.0.1", spin_s: float = 0.0):
+    """The plant's link for `transport` ("udp", "zenoh", "tcp"); OSError / ValueError on failure.
+    spin_s (UDP): busy-poll this long before sleeping. Waking a sleeping process costs the sender tens
+    of microseconds per datagram here; in lockstep the reply comes within that, so spinning doubles the
+    real-time factor on an otherwise idle machine (and costs a core while it spins)."""
     if transport == "udp":
-        return PlantUdp(host, default_port("udp", instance) if port is None else port)
+        link = PlantUdp(host, default_port("udp", instance) if port is None else port)
+        link.spin_s = spin_s
+        return link
     if transport == "tcp":
         return PlantTcp(host, default_port("tcp", instance) if port is None else port)
     if transport == "zenoh":

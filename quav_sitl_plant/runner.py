@@ -99,6 +99,7 @@ class RunConfig:
     out: str | None = "plant.mcap"
     log_rate_hz: float = 1000.0
     integrator: str = "rk4"
+    spin_us: float = 0.0
     resend_s: float = 0.05
     command_line: list[str] = field(default_factory=list)
 
@@ -193,6 +194,7 @@ class Runner:
         self.plant = make_plant(cfg)
         self.sensors = SensorSuite(cfg.sensors)
         self.link = open_link(cfg.transport, sysid=cfg.sysid, instance=cfg.instance, port=cfg.port,
+                              spin_s=cfg.spin_us * 1e-6,
                               zenoh_endpoint=cfg.zenoh_endpoint)
         try:
             self.hil = HilLink(self.plant, self.sensors, sysid=cfg.sysid, stream=self.link.stream)
