@@ -35,7 +35,7 @@ class SitlOptions:
     free_ports: bool = False            # pick free loopback ports (tests) instead of the instance's defaults
     controller_set: dict = field(default_factory=dict)
     profile: str | None = None              # gain profile; default: paper in lockstep, robust without
-    spin_us: float = 300.0                  # UDP lockstep: busy-poll before sleeping (see quav_sitl_plant.link)
+    spin_us: float = 300.0                  # lockstep: busy-poll before sleeping (see quav_sitl_plant.link)
     autopilot_args: list = field(default_factory=list)
     plant_args: list = field(default_factory=list)
     log_rate: float | None = 100.0           # Hz of the logs' full-state channels (the summary is full rate)
@@ -128,7 +128,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     plant_argv += ["--port", str(ports.plant)] if o.transport == "udp" else \
         ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"]
     plant_argv += [] if o.lockstep else ["--no-lockstep"]
-    spin = o.spin_us if o.lockstep and o.transport == "udp" else 0.0
+    spin = o.spin_us if o.lockstep else 0.0
     plant_argv += ["--spin-us", str(spin)]
     if o.log_rate:
         plant_argv += ["--log-rate", str(o.log_rate)]

@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-endpoint", help="the plant's Zenoh endpoint (default tcp/127.0.0.1:7447 + N)")
     p.add_argument("--hil-port", type=int, default=0, help="our local UDP port on the HIL link (default: any free)")
     p.add_argument("--spin-us", type=float, default=0.0,
-                   help="UDP HIL: busy-poll this many us before sleeping (lockstep speed-up; default 0)")
+                   help="HIL link: busy-poll this many us before sleeping (lockstep speed-up; default 0)")
     p.add_argument("--gcs-port", type=int, help="our GCS UDP port (default 18570 + N; 0 = any free port)")
     p.add_argument("--gcs-remote", action="append", metavar="HOST:PORT",
                    help="where telemetry goes (repeatable; default 127.0.0.1:14550 and 127.0.0.1:14540 + N)")
@@ -131,7 +131,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
     if cfg.transport == "udp":
         hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)
     else:
-        hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False)
+        hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False, spin_s=spin_us * 1e-6)
     ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)
     stop = Stop()
     stop.install()

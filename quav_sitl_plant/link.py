@@ -146,8 +146,8 @@ class PlantZenoh:
     stream = False
     source = None
 
-    def __init__(self, sysid: int, endpoint: str):
-        self._link = ZenohLink(sysid, "plant", endpoint, listen=True)
+    def __init__(self, sysid: int, endpoint: str, spin_s: float = 0.0):
+        self._link = ZenohLink(sysid, "plant", endpoint, listen=True, spin_s=spin_s)
         self.stats = self._link.stats
         self.recv = self._link.recv
         self._put = self._link.send
@@ -185,7 +185,7 @@ class PlantTcp:
 def open_link(transport: str, *, sysid: int, instance: int = 0, port: int | None = None,
               zenoh_endpoint: str | None = None, host: str = "127.0.0.1", spin_s: float = 0.0):
     """The plant's link for `transport` ("udp", "zenoh", "tcp"); OSError / ValueError on failure.
-    spin_s (UDP): busy-poll this long before sleeping. Waking a sleeping process costs the sender tens
+    spin_s (UDP and Zenoh): busy-poll this long before sleeping. Waking a sleeping process costs the sender tens
     of microseconds per datagram here; in lockstep the reply comes within that, so spinning doubles the
     real-time factor on an otherwise idle machine (and costs a core while it spins)."""
     if transport == "udp":
@@ -196,5 +196,5 @@ def open_link(transport: str, *, sysid: int, instance: int = 0, port: int | None
         return PlantTcp(host, default_port("tcp", instance) if port is None else port)
     if transport == "zenoh":
         ep = check_zenoh_endpoint(zenoh_endpoint or default_zenoh_endpoint(instance))
-        return PlantZenoh(sysid, ep)
+        return PlantZenoh(sysid, ep, spin_s)
     raise ValueError(f"unknown transport {transport!r} (udp, zenoh, tcp)")

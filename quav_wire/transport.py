@@ -514,8 +514,10 @@ class ZenohLink(_Link):
     """
 
     def __init__(self, sysid: int, role: str, endpoint: str, listen: bool, *,
-                 key_prefix: str = "quav", capacity: int = 4096, low_latency: bool = True) -> None:
+                 key_prefix: str = "quav", capacity: int = 4096, low_latency: bool = True,
+                 spin_s: float = 0.0) -> None:
         self._session = None
+        self.spin_s = float(spin_s)     # > 0: poll the FIFO this long before blocking (lockstep speed-up)
         if role not in _ROLES:
             raise ValueError(f"role must be 'plant' or 'autopilot', got {role!r}")
         if not 0 <= int(sysid) <= 255:
@@ -600,6 +602,11 @@ class ZenohLink(_Link):
         if sub is None:
             return None
         s = sub.try_recv()
+        if s is None and self.spin_s > 0.0 and timeout_s != 0.0:
+            end = time.perf_counter() + self.spin_s
+            try_recv, pc = sub.try_recv, time.perf_counter
+            while s is None and pc() < end:
+                s = try_recv()
         if s is None:
             if timeout_s is not None and timeout_s <= 0.0:
                 return None
