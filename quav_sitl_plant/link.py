@@ -79,37 +79,12 @@ class PlantUdp:
         except BlockingIOError:
             if timeout_s is not None and timeout_s <= 0.0:
                 return None
-            if self.spin_s > 0.0:
-                end = time.perf_counter() + self.spin_s
-                got = None
-                while time.perf_counter() < end:
-                    try:
-                        got = self._recvfrom(65536)
-                        break
-                    except BlockingIOError:
-                        continue
-                if got is not None:
-                    data, src = got
-                    self.source = src
-                    st = self.stats
-                    st.received += 1
-                    st.bytes_received += len(data)
-                    return data
-            deadline = None if timeout_s is None else time.monotonic() + timeout_s
-            while True:
-                left = None if deadline is None else deadline - time.monotonic()
-                if left is not None and left <= 0.0:
+            got = self._spin() if self.spin_s > 0.0 else None
+            if got is None:
+                got = self._wait(timeout_s)
+                if got is None:
                     return None
-                if not self._poll.poll(None if left is None else left * 1000.0):
-                    continue
-                try:
-                    data, src = self._recvfrom(65536)
-                    break
-                except BlockingIOError:
-                    continue
-                except OSError:
-                    self.stats.errors += 1
-                    return None
+            data, src = got
         except OSError:  # e.g. ECONNREFUSED from an ICMP after a send to a closed port
             self.stats.errors += 1
             return None
@@ -118,6 +93,36 @@ class PlantUdp:
         st.received += 1
         st.bytes_received += len(data)
         return data
+
+    def _spin(self):
+        """Busy-poll for up to spin_s; (data, source) or None."""
+        end = time.perf_counter() + self.spin_s
+        recvfrom, pc = self._recvfrom, time.perf_counter
+        while pc() < end:
+            try:
+                return recvfrom(65536)
+            except BlockingIOError:
+                continue
+            except OSError:
+                return None
+        return None
+
+    def _wait(self, timeout_s: float | None):
+        """Sleep in poll() until a datagram or the timeout; (data, source) or None."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0.0:
+                return None
+            if not self._poll.poll(None if left is None else left * 1000.0):
+                continue
+            try:
+                return self._recvfrom(65536)
+            except BlockingIOError:
+                continue
+            except OSError:
+                self.stats.errors += 1
+                return None
 
     def send(self, data: bytes, peer) -> bool:
         if peer is None:
