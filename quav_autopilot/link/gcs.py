@@ -414,6 +414,7 @@ class GcsLink:
         # COMMAND_LONG answers, for retransmissions: (sender, command) -> (key, result, time)
         self._answered: dict[tuple[Peer, int], tuple[bytes, int, float]] = {}
         self._event_cursor = 0
+        self._now: float | None = None     # time of the message being handled (for callbacks)
         self._mission_phase = MISSION_STATE_NOT_STARTED
         self._current_dirty = False        # a MISSION_CURRENT is owed (plan or current item changed)
         self._statustext_id = 0
@@ -498,6 +499,7 @@ class GcsLink:
                sender_compid: int | None = None) -> list:
         """Process one decoded message; the sender defaults to the message header's ids."""
         self.received += 1
+        self._now = now
         name = msg.get_type()
         if name == "BAD_DATA":
             self.bad_packets += 1
@@ -709,7 +711,7 @@ class GcsLink:
         if seq is None or seq < -1:
             return MAV_RESULT_DENIED, f"set current: bad item {p1}", []
         if seq >= 0:
-            if not self.mission.valid_current(seq) or not self.sup.set_current(seq):
+            if not self.mission.valid_current(seq) or not self.sup.set_current(seq, now, self.state):
                 return MAV_RESULT_DENIED, f"Mission: no item {seq} to set current", []
         self._current_dirty = True         # success is announced by MISSION_CURRENT (once)
         return MAV_RESULT_ACCEPTED, "", []
@@ -768,7 +770,7 @@ class GcsLink:
         self._current_dirty = True
 
     def _on_mission_set_current(self, seq: int) -> bool:
-        ok = self.sup.set_current(seq)
+        ok = self.sup.set_current(seq, self._now, self.state)
         if ok:
             self._current_dirty = True     # MISSION_CURRENT goes out even if seq was current already
         return ok

@@ -277,10 +277,14 @@ class Supervisor:
         self._start_plan(t, self._after(brake, Mission(start, items, yaw)), Mode.RTL, seqs=[], lands=True)
         return Result.ACCEPTED, "returning to launch"
 
-    def set_current(self, seq: int) -> bool:
-        """DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT: takes effect at the next mission start."""
+    def set_current(self, seq: int, t: float | None = None, s: VehicleState | None = None) -> bool:
+        """DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT. During a mission (given the time and state) the
+        vehicle goes to that item at once, braking first, as PX4 does; otherwise it is where the next
+        mission start begins."""
         if not 0 <= seq < max(len(self.plan_items), 1):
             return False
+        if t is not None and s is not None and self.armed and self.mode == Mode.MISSION and not self.mission_done:
+            return self.start_mission(t, s, first=seq)[0] == Result.ACCEPTED
         self._set_current(seq)
         return True
 

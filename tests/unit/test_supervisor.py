@@ -507,3 +507,20 @@ def test_set_plan_outside_a_mission_resets_the_current_item():
     sup.set_plan(paper_items())
     assert sup.current_seq == 0
     assert not sup.set_current(3)
+
+
+def test_set_current_during_a_mission_goes_there_at_once():
+    """DO_SET_MISSION_CURRENT mid-mission (PX4 behaviour): brake, then fly the chosen item."""
+    sup, kin = armed_in_air()
+    sup.set_plan(paper_items())
+    sup.start_mission(kin.t, kin.state())
+    kin.run(20.0)                                   # in the first helix
+    last = kin.refs[-1][1]
+    assert sup.set_current(2, kin.t, kin.state())
+    assert sup.mode == Mode.MISSION and sup.current_seq == 2
+    n0 = len(kin.refs)
+    kin.run(80.0)
+    flown = [r for _, r in kin.refs[n0:]]
+    assert math.dist(flown[0].p, last.p) < 0.01 and math.dist(flown[0].v, last.v) < 0.02   # no jump
+    assert 2 in kin.events("reached") and 1 not in kin.events("reached")
+    assert sup.mission_done
