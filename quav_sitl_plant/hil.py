@@ -66,7 +66,7 @@ from quav_wire.codec import (COVARIANCE_UNKNOWN, MSG_ID_HEARTBEAT, MSG_ID_HIL_AC
 from quav_wire.framing import FrameParser
 
 from .dynamics import Plant
-from .sensors import SensorSuite, specific_force_body
+from .sensors import SensorSuite, _clamp_int as _clamp, specific_force_body
 
 __all__ = ["HilLink", "HilCounters", "PLANT_COMPID", "MAV_MODE_FLAG_SAFETY_ARMED",
            "MAV_MODE_FLAG_AUTO_ENABLED", "HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP",
@@ -303,16 +303,6 @@ def _rotate_to_body(x: tuple, a: float, b: float, c: float) -> tuple[float, floa
     return ((1.0 - 2.0 * (qy * qy + qz * qz)) * a + 2.0 * (qx * qy + w * qz) * b + 2.0 * (qx * qz - w * qy) * c,
             2.0 * (qx * qy - w * qz) * a + (1.0 - 2.0 * (qx * qx + qz * qz)) * b + 2.0 * (qy * qz + w * qx) * c,
             2.0 * (qx * qz + w * qy) * a + 2.0 * (qy * qz - w * qx) * b + (1.0 - 2.0 * (qx * qx + qy * qy)) * c)
-
-
-def _clamp(v: float, lo: int, hi: int) -> int:
-    if v != v:
-        return 0
-    if v <= lo:
-        return lo
-    if v >= hi:
-        return hi
-    return int(round(v))
 
 
 def _finite(values: tuple) -> tuple:
