@@ -64,7 +64,8 @@ class Autopilot:
         self.running_control = False
         self.sensor_samples = 0
         self.stale_samples = 0          # control periods without a fresh state estimate
-        self.held_commands = 0          # lockstep samples without a usable state: last command kept
+        self.held_commands = 0          # control periods without a new state: last command kept
+        self._ctrl_state_t: float | None = None   # time of the state the cascade last ran on
         self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
         self.wrong_sysid = 0            # HIL frames from another system (dropped)
         self.control_errors = 0
@@ -174,15 +175,17 @@ class Autopilot:
             self.running_control = False
             self.commands = (self.idle,) * 4 if sup.armed else (0.0, 0.0, 0.0, 0.0)
             return
-        if self.running_control and self.cfg.lockstep and s.t != t:
-            # this sample brought no usable state (dropped or corrupted): keep the last command. The
-            # cascade must not run twice on one state: its backward differences turn the repeat into
-            # a torque spike, and a single one throws the vehicle off its path for good
+        if self.running_control and (s.t == self._ctrl_state_t or (self.cfg.lockstep and s.t != t)):
+            # no new state this period (a sample dropped or corrupted in lockstep, the plant late in real
+            # time): keep the last command. The cascade must not run twice on one state: its integrals
+            # and backward differences advance by a fixed period, so a repeat counts the same error
+            # again and turns into a torque spike (a 40 ms plant stall threw the vehicle 0.5 rad)
             self.held_commands += 1
             return
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
+        self._ctrl_state_t = s.t
         try:
             self.commands = self.controller.step(s, ref)
         except NonFiniteInput:
@@ -266,6 +269,9 @@ class Autopilot:
             "control_runs": self.control_group.runs,
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
+            "clock_sync": None if self.cfg.lockstep else {
+                "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
+                "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},
         }
 
 

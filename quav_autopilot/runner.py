@@ -66,11 +66,16 @@ def run_lockstep(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
 def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: float, log=print) -> int:
     """Real time: the control step runs on each new state sample as it arrives (as PX4's rate controller
     runs on each new gyro sample), stamped on our monotonic clock; if none comes within 1.5 control
-    periods, it runs anyway on that clock (the supervisor sees the state go stale). Telemetry and the
-    GCS side run on the same clock."""
+    periods, the period is ticked anyway (the last command is kept and the supervisor sees the state go
+    stale). Time is the state's own (the plant's stamp mapped onto our clock, see SampleClockSync) and,
+    between states, the last state's time plus the time since it arrived: a plant that slipped behind
+    after a stall does not make the reference or the staleness checks jump. Telemetry and the GCS side
+    run on the same time."""
     clock = ap.clock_rt
     period_us = ap.control_group.period_us
     last_ctrl_us = clock.now_us
+    state_t = None          # (state time [s], our clock at its arrival [us]) of the newest state
+    state_us = 0
     next_gcs_us = 0
     last_data = time.monotonic()
     last_kick = 0.0
@@ -86,6 +91,7 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
             ap.on_hil(data, now_us)
             if not ap.new_state:
                 continue
+            state_t, state_us = ap.state.t, now_us
         elif time.monotonic() - last_data > silence_s:
             log(f"autopilot: no HIL data from the plant for {silence_s:.1f} s; stopping")
             return EXIT_SILENT
@@ -95,7 +101,7 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
         last_ctrl_us = now_us
         # the step belongs to the measurement: the reference is taken at the state's own time, so the
         # transport's jitter never shows up as a tracking error (0.5 m/s x 0.2 ms is 1e-4 m here)
-        t = ap.state.t if data is not None and ap.state is not None else now_us * 1e-6
+        t = now_us * 1e-6 if state_t is None else state_t + (now_us - state_us) * 1e-6
         ap.control_tick(t)
         hil.send(ap.actuator_message(now_us))
         ap.after_step(t)

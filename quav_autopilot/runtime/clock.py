@@ -50,24 +50,39 @@ class SampleClockSync:
 
     local = remote + offset, with offset the smallest (local receipt - remote stamp) seen: the sample
     that travelled fastest bounds the true offset from above. The bound relaxes by `drift_us` per
-    sample so that a drifting clock is followed. Sample spacing then comes out exact (the remote's),
-    free of the receipt jitter, which matters to anything that integrates over samples."""
+    sample so that a remote clock running slightly slow is followed. Sample spacing then comes out
+    exact (the remote's), free of the receipt jitter, which matters to anything that integrates over
+    samples.
 
-    __slots__ = ("offset_us", "drift_us", "resets")
+    A remote that stalled and slipped behind (a simulator re-basing its clock after the host paused
+    it) is deliberately not followed by a jump: the mapped time stays continuous with the remote's, so
+    a mission's reference does not leap ahead of the vehicle; ``lag_us`` says how far behind the remote
+    now runs. Only a remote clock that goes backwards (the plant restarted) starts the mapping again."""
+
+    __slots__ = ("offset_us", "drift_us", "resets", "lag_us", "max_lag_us", "_last_remote")
 
     def __init__(self, drift_us: float = 0.05):
         self.offset_us: float | None = None
         self.drift_us = drift_us
         self.resets = 0
+        self.lag_us = 0.0           # receipt - mapped time of the latest sample
+        self.max_lag_us = 0.0
+        self._last_remote: int | None = None
 
     def local_us(self, remote_us: int, receipt_us: int) -> float:
         seen = receipt_us - remote_us
         off = self.offset_us
-        if off is None or seen < off - 1e6 or seen > off + 1e6:
+        last = self._last_remote
+        if off is None or (last is not None and remote_us < last):
             if off is not None:
-                self.resets += 1        # the remote clock jumped (plant restarted): start again
+                self.resets += 1        # the remote clock went back (plant restarted): start again
             off = seen
         else:
             off = min(off + self.drift_us, seen)
         self.offset_us = off
+        self._last_remote = remote_us
+        lag = seen - off
+        self.lag_us = lag
+        if lag > self.max_lag_us:
+            self.max_lag_us = lag
         return remote_us + off
