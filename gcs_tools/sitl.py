@@ -42,7 +42,7 @@ class SitlOptions:
     mission_timeout_s: float | None = None   # vehicle seconds after the start (default: mission + 60 s)
     quiet: bool = False
     ports: "Ports | None" = None             # explicit ports (tests that talk to the processes themselves)
-    during_flight: "object | None" = None    # called with the VehicleConnection while the mission flies
+    during_flight: "object | None" = None    # f(VehicleConnection, {"plant": pid, "autopilot": pid}) as it flies
 
 
 @dataclass
@@ -182,7 +182,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
             say(f"mission started at vehicle time {sim_start:.3f} s")
             finished = (lambda: v.mission_complete() and not v.armed) if sc.start == "ground" else v.mission_complete
             if o.during_flight is not None:
-                o.during_flight(v)
+                o.during_flight(v, {"plant": plant.pid, "autopilot": ap.pid})
             done = v.wait(finished, timeout)
             sim_s, wall_s = v.vehicle_time - sim_start, time.monotonic() - wall_start
             completed = bool(done)

@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop after this many simulated seconds (default: run until stopped)")
     g.add_argument("--spin-us", type=float, default=0.0,
                    help="UDP: busy-poll this many us before sleeping while waiting (lockstep speed-up; default 0)")
+    g.add_argument("--max-catchup-ms", type=_positive_float("--max-catchup-ms", allow_zero=True), default=5.0,
+                   help="free-run: a step this late is caught up; later, the clock re-bases (default 5)")
     g.add_argument("--timeout", type=_positive_float("--timeout"), default=10.0,
                    help="stop (exit 3) if the autopilot is silent this many wall seconds (default 10)")
     g = p.add_argument_group("log")
@@ -135,6 +137,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
                      zenoh_endpoint=args.zenoh_endpoint, lockstep=args.lockstep, speed=args.speed,
                      rate_hz=args.rate, duration_s=args.duration, timeout_s=args.timeout, out=out,
                      log_rate_hz=args.log_rate, integrator=args.integrator, spin_us=max(0.0, args.spin_us),
+                     max_catchup_s=args.max_catchup_ms * 1e-3,
                      command_line=["quav-plant", *argv])
 
 

@@ -16,8 +16,11 @@ Free-running (``lockstep=False``): the plant steps on the wall clock at the phys
 ``speed``), polls the link without blocking and applies the latest actuator command received, as
 two real machines would. The wall period of every step is measured against the nominal one
 (mean, p99, max): a /plant/timing channel in the log (1 s windows), a ``plant.timing`` metadata
-record and the STATS line. After a stall of more than 0.1 s it re-bases its clock instead of
-bursting to catch up (counted ``resyncs``).
+record and the STATS line. A step that comes late by up to ``max_catchup_s`` (5 ms) is caught up (the
+next steps go at once); after a longer stall of the host the plant re-bases its clock instead, so
+simulated time slips as Gazebo's does when it cannot keep real time (counted ``resyncs``). Bursting
+through a long stall would step the vehicle tens of times on one stale command while the autopilot,
+flooded with samples, falls behind.
 
 Liveness: if no valid message (HEARTBEAT or HIL_ACTUATOR_CONTROLS) arrives for ``timeout_s`` wall
 seconds, the run stops with ExitStatus.TIMEOUT (exit 3) and a message saying what it waited for.
@@ -61,7 +64,6 @@ __all__ = ["RunConfig", "ExitStatus", "Runner", "StepStats", "run", "PAPER_START
 
 PAPER_START = (0.0, 0.0, -2.0)
 _SPIN_S = 0.00025           # spin this long at the end of a pacing wait (sleep wakes late)
-_RESYNC_S = 0.1             # free-run: re-base the clock after a stall longer than this
 _DRAIN_MAX = 64             # free-run: datagrams taken per step at most (a flood cannot stall it)
 
 
@@ -101,6 +103,7 @@ class RunConfig:
     integrator: str = "rk4"
     spin_us: float = 0.0
     resend_s: float = 0.05
+    max_catchup_s: float = 0.005        # free-run: lateness caught up; beyond it the clock re-bases
     command_line: list[str] = field(default_factory=list)
 
     @property
@@ -123,7 +126,7 @@ class RunConfig:
                 "transport": self.transport, "port": self.port, "zenoh_endpoint": self.zenoh_endpoint,
                 "lockstep": self.lockstep, "speed": self.speed, "rate_hz": self.rate_hz,
                 "dt_s": self.dt, "integrator": self.integrator, "duration_s": self.duration_s,
-                "timeout_s": self.timeout_s, "log_rate_hz": self.log_rate_hz,
+                "timeout_s": self.timeout_s, "max_catchup_s": self.max_catchup_s, "log_rate_hz": self.log_rate_hz,
                 "command_line": " ".join(self.command_line)}
 
 
@@ -469,6 +472,7 @@ class Runner:
         speed = cfg.speed
         inv_speed_s = 0.0 if speed <= 0.0 else 1e-6 / speed
         nominal_us = dt_us / speed if speed > 0.0 else 0.0
+        max_catchup = cfg.max_catchup_s
         timeout = cfg.timeout_s
         recv = link.recv
         send = link.send
@@ -500,7 +504,7 @@ class Runner:
                         sleep(d - _SPIN_S)
                     while pc() < target:
                         pass
-                elif d < -_RESYNC_S:
+                elif d < -max_catchup:
                     wall0 -= d                      # a stall: re-base rather than burst
                     self.resyncs += 1
                 elif -d * 1e6 > self._timing_late:

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import os
 import random
+import signal
 import socket
 import threading
+import time
 
 import pytest
 
@@ -100,21 +102,48 @@ def test_ground_start_takes_off_flies_lands_and_disarms(tmp_path):
     assert "lift-off" in events and "touchdown" in events
 
 
-def test_free_running_at_real_time_flies_s5_stably(tmp_path):
+def _pause(pid: int, seconds: float) -> None:
+    """SIGSTOP a process for a while, as a loaded host deschedules it."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path):
     """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would, with
-    the robust gain profile (the paper's gains tolerate about one period of latency; see profiles/)."""
+    the robust gain profile (the paper's gains tolerate about one period of latency; see profiles/).
+    Every 10 s of the mission the plant, and 5 s later the autopilot, is paused for 40 ms (SIGSTOP), on top of
+    whatever this machine does to them: the plant then re-bases its clock (simulated time slips) and
+    the autopilot keeps its last command until a new state arrives."""
+    pauses = []
+
+    def during(v, pids):
+        for _ in range(12):
+            for name in ("plant", "autopilot"):
+                v.wait(lambda: False, 5.0)
+                _pause(pids[name], 0.04)
+                pauses.append(name)
+
     status, s = fly(SitlOptions(scenario="S5", lockstep=False, speed=1.0, out=str(tmp_path), free_ports=True,
-                                quiet=True))
+                                quiet=True, during_flight=during))
     assert status == 0 and s["profile"] == "robust"
+    assert len(pauses) == 24
     check_clean_exit(s)
-    assert s["sim_s"] == pytest.approx(150.0, rel=0.05)
-    # Stable over the whole mission. The peaks depend on this machine's stalls during the run (two runs
-    # of the same build: 6.5 mm / 7e-3 rad, and 46 mm / 0.18 rad after a 43 ms plant stall); a diverged
-    # flight is off by metres to kilometres and upside down (> 1.5 rad). Typical errors stay millimetres.
-    assert max(s["peak"]["pos"]) < 0.5 and max(s["peak"]["att"]) < 0.5
-    assert max(s["rms"]["pos"]) < 0.02
+    assert s["sim_s"] == pytest.approx(150.0, rel=0.01)
+    ap, plant = s["autopilot_stats"], s["plant_stats"]
+    assert plant["jitter"]["resyncs"] >= 12 and plant["jitter"]["period_us"]["max"] > 35_000
+    assert ap["held_commands"] >= 12 * 20 and ap["clock_sync"]["resets"] == 0
+    assert ap["clock_sync"]["plant_lag_s"] >= 12 * 0.035
+    # Measured with 40 ms pauses every 5 s (this build, one run): after the first 2 s peaks of
+    # 1e-5 m / 1.7e-4 rad; the whole-flight peaks are the lift-off transient's (6.5 mm at 0.2 s). Before
+    # the real-time fixes the same pauses gave 0.1 m / 0.48 rad, and CI once failed at 0.52 rad.
+    assert max(s["after_2s_peak"]["pos"]) < 2e-3 and max(s["after_2s_peak"]["att"]) < 1e-2
+    assert max(s["peak"]["pos"]) < 0.02
+    assert max(s["rms"]["pos"]) < 2e-3
     assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.02)
-    assert s["autopilot_stats"]["jitter"]["samples"] > 100000
+    assert ap["jitter"]["samples"] > 100000
 
 
 def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
@@ -149,7 +178,7 @@ def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
     stop, counts = threading.Event(), {"hil": 0, "gcs": 0}
     sender = threading.Thread(target=_garbage_sender, args=(ports, stop, counts), daemon=True)
 
-    def during(v):
+    def during(v, _pids):
         sender.start()
         v.wait(lambda: False, 20.0)      # 20 s of the mission under fire
         stop.set()
