@@ -14,12 +14,13 @@ from typing import Callable
 from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
 
-from .config import AutopilotConfig
+from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
-from .control.config import ControllerConfig
+from .control.config import ControllerConfig, controller_config
 from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
+from .params import ParamDef, ParamService, ParamStore
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.jitter import Jitter
 from .runtime.rate_group import RateGroup
@@ -43,11 +44,17 @@ class Autopilot:
         self.controller = FlightController(ctrl_cfg)
         sup = dict(cfg.supervisor)
         self.idle = sup.pop("idle_command")
-        speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
-        home_lla = cfg.home_lla
+        self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
         self.supervisor = Supervisor(
             SupervisorConfig(**sup),
-            lambda items, start, yaw: mission_from_items(items, start, yaw, home_lla[:2], **speeds))
+            lambda items, start, yaw: mission_from_items(items, start, yaw, self.cfg.home_lla[:2],
+                                                         **self._speeds))
+        self.params = ParamStore(
+            {"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
+            {"controller": lambda raw: controller_config(raw, "parameters"),
+             "autopilot": lambda raw: autopilot_config(raw, "parameters", instance=cfg.instance)})
+        self.param_service = ParamService(self.params, armed=lambda: self.supervisor.armed,
+                                          on_change=self._param_changed, say=self.supervisor.text)
         self.clock = SimClock()
         self.clock_rt = MonotonicClock() if not cfg.lockstep else None
         self.new_state = False
@@ -256,6 +263,43 @@ class Autopilot:
     def attach_gcs(self, gcs) -> None:
         self.gcs = gcs
 
+    # ------------------------------------------------------------------ parameters
+
+    def _param_changed(self, d: ParamDef, old: float, new: float, now: float) -> None:
+        """A parameter set was accepted: fly it from the next control step on, and log it."""
+        if d.config == "controller":
+            cfg = controller_config(self.params.raw("controller"), "parameters")
+            if d.live:
+                self.controller.retune(cfg)
+            else:                                   # disarmed only (the store sees to it)
+                self.controller = FlightController(cfg)
+                self.running_control = False
+                if cfg.control_hz != self.ctrl_cfg.control_hz:
+                    self.control_group = RateGroup("control", cfg.control_hz)
+            self.ctrl_cfg = cfg
+        else:
+            from dataclasses import fields, replace
+            new_cfg = autopilot_config(self.params.raw("autopilot"), "parameters", instance=self.cfg.instance)
+            sup = dict(new_cfg.supervisor)
+            self.idle = sup.pop("idle_command")
+            self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+            known = {f.name for f in fields(SupervisorConfig)}
+            self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla)
+            if self.gcs is not None and hasattr(self.gcs, "cfg") and hasattr(self.gcs.cfg, "home_lla"):
+                self.gcs.cfg = replace(self.gcs.cfg, home_lla=tuple(new_cfg.home_lla))
+        if self.log is not None:
+            self.log.event("/autopilot/events", now, {"kind": "param", "name": d.name, "field": d.field,
+                                                      "old": old, "new": new})
+
+    def load_params(self, path: str) -> list[str]:
+        """Start from a parameter file (all or nothing; ParamFileError names file and line)."""
+        before = dict(self.params.values)
+        changed = self.params.load(path, armed=self.supervisor.armed)
+        for name in changed:
+            self._param_changed(self.params.by_name[name], before[name], self.params.values[name], 0.0)
+        return changed
+
     def stats_dict(self) -> dict:
         return {
             "sensor_samples": self.sensor_samples,
@@ -269,6 +313,7 @@ class Autopilot:
             "control_runs": self.control_group.runs,
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
+            "params": self.param_service.stats(),
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
                 "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},

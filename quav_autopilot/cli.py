@@ -7,6 +7,8 @@ import sys
 
 from quav_config import ConfigError, load_toml
 
+from .params import ParamFileError
+
 
 def _value(raw: str):
     try:
@@ -36,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller gain profile: paper (default), robust (free-running links) or a TOML file")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="controller setting, e.g. estimator.feedback=true (applied over the profile)")
+    p.add_argument("--params", metavar="FILE", help="start from this parameter file (NAME VALUE lines, "
+                   "MAVProxy's `param save` or QGC's .params); MAV_CMD_PREFLIGHT_STORAGE reads/writes it")
     p.add_argument("--out", help="write autopilot.mcap here")
     p.add_argument("--log-rate", type=float, help="Hz of the control channels in the log (default 1000)")
     p.add_argument("--silence-timeout", type=float, help="wall seconds without HIL data before giving up")
@@ -54,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 prof.dump_stats(args.cprofile)
         return _run(args)
-    except ConfigError as exc:
+    except (ConfigError, ParamFileError) as exc:
         print(f"quav-autopilot: {exc}", file=sys.stderr)
         return 2
 
@@ -98,7 +102,8 @@ def _run(args) -> int:
         c_over["model.inertia"] = args.inertia
     ctrl = (load_controller_config(args.controller, c_over) if args.controller
             else controller_config(overrides=c_over))
-    return serve(cfg, ctrl, args.out, " ".join(sys.argv), hil_port=args.hil_port, spin_us=max(0.0, args.spin_us))
+    return serve(cfg, ctrl, args.out, " ".join(sys.argv), hil_port=args.hil_port, spin_us=max(0.0, args.spin_us),
+                 params_file=args.params)
 
 
 def _replace(cfg, **kw):
@@ -106,7 +111,8 @@ def _replace(cfg, **kw):
     return replace(cfg, **kw)
 
 
-def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0, spin_us: float = 0.0) -> int:
+def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0, spin_us: float = 0.0,
+          params_file: str | None = None) -> int:
     """Open the links and the log, run the loop until stopped, write the summary."""
     from quav_wire.transport import UdpLink, ZenohLink
 
@@ -125,8 +131,14 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         log.metadata("autopilot_config", {k: json.dumps(v) for k, v in cfg.raw.items()})
         log.metadata("controller", ctrl.raw)
     ap = Autopilot(cfg, ctrl, log)
+    if params_file:
+        from pathlib import Path
+        ap.param_service.storage_path = params_file
+        if Path(params_file).exists():
+            changed = ap.load_params(params_file)
+            print(f"quav-autopilot: parameters from {params_file}: {len(changed)} changed", flush=True)
     gcs = GcsLink(ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
-                  config=GcsConfig(home_lla=tuple(cfg.home_lla)))
+                  config=GcsConfig(home_lla=tuple(ap.cfg.home_lla)), params=ap.param_service)
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
         hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)

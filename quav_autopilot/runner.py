@@ -72,7 +72,6 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
     after a stall does not make the reference or the staleness checks jump. Telemetry and the GCS side
     run on the same time."""
     clock = ap.clock_rt
-    period_us = ap.control_group.period_us
     last_ctrl_us = clock.now_us
     state_t = None          # (state time [s], our clock at its arrival [us]) of the newest state
     state_us = 0
@@ -83,6 +82,7 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
         if ap.sensor_samples == 0 and time.monotonic() - last_kick > 0.2:
             hil.send(ap.kick())
             last_kick = time.monotonic()
+        period_us = ap.control_group.period_us      # a parameter may change the rate
         wait_us = last_ctrl_us + (3 * period_us) // 2 - clock.now_us
         data = hil.recv(max(0.0, wait_us * 1e-6))
         now_us = clock.now_us

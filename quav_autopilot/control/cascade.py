@@ -42,6 +42,17 @@ class FlightController:
         self.feedback = cfg.estimator_feedback
         self.reset()
 
+    def retune(self, cfg: ControllerConfig) -> None:
+        """Take cfg's live-tunable values (ISMC gains, the estimator feedback switch, the reference
+        limits) from the next step on, keeping every integral, filter and estimator state. Anything
+        else in cfg needs a new controller (the parameter store only allows that while disarmed)."""
+        self.cfg = cfg
+        self.outer.gains = cfg.outer
+        self.inner.gains = cfg.inner
+        self.feedback = cfg.estimator_feedback
+        if hasattr(self.filter, "max_rate"):
+            self.filter.max_rate, self.filter.max_acc = cfg.filter_max_rate, cfg.filter_max_acc
+
     def reset(self) -> None:
         """Forget integrals, filter and estimator state (on arming, or a new start)."""
         self.outer.reset()

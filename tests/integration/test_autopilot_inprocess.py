@@ -56,13 +56,13 @@ ZERO4 = (0.0, 0.0, 0.0, 0.0)
 class InProcessSitl:
     """Plant + autopilot + GCS in one process (see the module doc)."""
 
-    def __init__(self, scenario: str):
+    def __init__(self, scenario: str, log=None):
         sc = self.scenario = load_scenario(scenario)
         cfg = autopilot_config()
         ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot})
-        self.ap = Autopilot(cfg, ctrl)
+        self.ap = Autopilot(cfg, ctrl, log)
         self.ap.attach_gcs(GcsLink(self.ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
-                                   config=GcsConfig(home_lla=tuple(cfg.home_lla))))
+                                   config=GcsConfig(home_lla=tuple(cfg.home_lla)), params=self.ap.param_service))
         self.sysid = cfg.sysid
         vehicle = load_vehicle(inertia=INERTIA, overrides=sc.vehicle_overrides())
         if sc.start == "paper":      # as quav_sitl_plant.runner.make_plant
@@ -482,3 +482,63 @@ def test_garbage_truncated_bad_crc_and_nan_odometry_are_dropped_and_counted():
     assert max(ours["peak"]["pos"]) < 1e-4 and max(ours["peak"]["att"]) < 1e-3, ours["peak"]
     assert max(map(abs, sim.ap.controller.inner.error)) < 0.3 * att_err_bad
     assert sim.ap.gcs.sent_types.get("HEARTBEAT", 0) >= 5    # and the GCS side kept being served
+
+
+def test_a_parameter_set_in_flight_changes_the_next_control_step_and_is_logged(tmp_path):
+    """PARAM_SET over MAVLink mid-mission, against a twin that gets none: a refused set (out of range,
+    unknown name, a disarmed-only parameter) changes nothing at all; an accepted gain changes the very
+    next control step, is echoed as PARAM_VALUE and lands in the log."""
+    from quav_telemetry import LogWriter, read_log
+
+    log = LogWriter(tmp_path / "autopilot.mcap")
+    sim, twin = InProcessSitl("S1", log=log), InProcessSitl("S1")
+    for s in (sim, twin):
+        s.prepare(paper_items())
+        s.start()
+
+    def both(seconds: float) -> None:
+        for _ in range(int(round(seconds * 1000))):
+            sim.step()
+            twin.step()
+            assert sim.last_u == twin.last_u
+
+    def values(name: str) -> list:
+        return [m for m in sim.rx if m.get_type() == "PARAM_VALUE" and m.param_id == name]
+
+    both(1.0)
+    for name, value in ((b"ISMC_ATT_K1_R", -3.0), (b"NO_SUCH_PARAM", 1.0), (b"CTRL_RATE_HZ", 500.0)):
+        sim.send(sim.g.param_set_encode(sim.sysid, 1, name, value, 9))
+    both(0.05)                                   # served within 4 ms: nothing changed, to the last bit
+    assert [m.param_value for m in values("ISMC_ATT_K1_R")] == [220.0]
+    assert [m.param_value for m in values("CTRL_RATE_HZ")] == [1000.0]
+    texts = "".join(sim.texts())                 # long texts come in 50-byte chunks
+    assert "outside" in texts and "unknown parameter 'NO_SUCH_PARAM'" in texts and "disarmed" in texts
+    assert sim.ap.params.changes == 0
+
+    sim.send(sim.g.param_set_encode(sim.sysid, 1, b"ISMC_ATT_K1_R", 150.0, 9))
+    for _ in range(10):
+        sim.step()
+        twin.step()
+        if sim.ap.controller.inner.gains.k1[0] == 150.0:
+            break
+        assert sim.last_u == twin.last_u
+    else:
+        raise AssertionError("the set was not served within 10 steps")
+    # this step was computed before the set arrived; the next one flies the new gain (seen in the
+    # double-precision torque: S1's attitude errors are micro-radians, below the float32 wire's step)
+    assert sim.ap.controller.tau == twin.ap.controller.tau
+    sim.step()
+    twin.step()
+    assert sim.ap.controller.tau[0] != twin.ap.controller.tau[0]
+    assert sim.ap.controller.tau[1:] == twin.ap.controller.tau[1:]      # roll's gain, roll's torque
+    assert [m.param_value for m in values("ISMC_ATT_K1_R")] == [220.0, 150.0]
+    assert sim.ap.ctrl_cfg.inner.k1 == (150.0, 200.0, 250.0)
+    assert sim.ap.running_control                 # retuned in flight: no reset of the integrals
+    t_set = sim.ap.clock.now
+    sim.run(1.0)
+    assert sim.ap.supervisor.mode == Mode.MISSION and max(map(abs, sim.ap.controller.inner.error)) < 1e-4
+    log.close()
+    events = [m for _, m in read_log(tmp_path / "autopilot.mcap").messages("/autopilot/events")
+              if m.get("kind") == "param"]
+    assert len(events) == 1
+    assert events[0]["name"] == "ISMC_ATT_K1_R" and events[0]["old"] == 220.0 and events[0]["new"] == 150.0

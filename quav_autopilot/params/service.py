@@ -1,0 +1,144 @@
+"""The MAVLink parameter protocol over a ParamStore, sans-IO (GcsLink's parameter seam).
+
+- PARAM_REQUEST_LIST: every parameter as PARAM_VALUE, streamed `per_tick` per `tick` (GcsLink ticks at
+  250 Hz: a whole list in a few tens of ms, without flooding the link); a new request restarts it.
+- PARAM_REQUEST_READ: by index (>= 0) or by name; an unknown one gets a STATUSTEXT, no PARAM_VALUE.
+- PARAM_SET: checked (name, type, range, armed state, the configuration schema), applied through
+  `on_change` (the autopilot: next control step), then PARAM_VALUE is broadcast with the value in force -
+  the old one when refused, with a STATUSTEXT saying why.
+
+Values travel byte-wise (PX4's encoding, declared in AUTOPILOT_VERSION): a REAL32 is the float, an INT32
+its bits in the float field. A GCS that C-casts an integer (sends 2.0 for 2) is understood too: when the
+bits of an INT32 PARAM_SET give a value out of the parameter's range but the float itself is an
+in-range integer, the float is taken.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from typing import Any, Callable
+
+from .definitions import ParamDef
+from .store import ParamStore
+
+__all__ = ["ParamService", "MAV_PARAM_TYPE_INT32", "MAV_PARAM_TYPE_REAL32", "int_to_wire", "wire_to_int"]
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
+_TYPES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
+
+
+def int_to_wire(v: int) -> float:
+    """An INT32 value's bits as the float PARAM_VALUE carries (byte-wise encoding)."""
+    return struct.unpack("<f", struct.pack("<i", int(v)))[0]
+
+
+def wire_to_int(f: float) -> int:
+    return struct.unpack("<i", struct.pack("<f", f))[0]
+
+
+def _name(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+class ParamService:
+    MESSAGE_TYPES = _TYPES
+
+    def __init__(self, store: ParamStore, *, armed: Callable[[], bool],
+                 on_change: Callable[[ParamDef, float, float, float], None] | None = None,
+                 say: Callable[[str, int], None] | None = None, mav=None, per_tick: int = 10) -> None:
+        self.store = store
+        self.armed = armed
+        self.on_change = on_change
+        self.say = say or (lambda text, severity: None)
+        self.mav = mav                  # GcsLink sets its encoder here when left None
+        self.per_tick = per_tick
+        self._pending: list[int] = []
+        self.sets_accepted = 0
+        self.sets_refused = 0
+        self.unknown = 0
+
+    # ------------------------------------------------------------------ encoding
+
+    def value_message(self, index: int):
+        d = self.store.defs[index]
+        v = self.store.values[d.name]
+        if d.type == "int":
+            wire, ptype = int_to_wire(v), MAV_PARAM_TYPE_INT32
+        else:
+            wire, ptype = float(v), MAV_PARAM_TYPE_REAL32
+        return self.mav.param_value_encode(d.name.encode(), wire, ptype, len(self.store), index)
+
+    def _decode_set(self, d: ParamDef, value: float, ptype: int) -> float:
+        if d.type != "int":
+            return value
+        if ptype == MAV_PARAM_TYPE_REAL32:
+            return value
+        bits = wire_to_int(value)
+        in_range = (d.lo is None or bits >= d.lo) and (d.hi is None or bits <= d.hi)
+        if not in_range and math.isfinite(value) and value == int(value):
+            return value                # a C-casting GCS
+        return float(bits)
+
+    # ------------------------------------------------------------------ protocol
+
+    def handle(self, msg, now: float, sender=None) -> list:
+        kind = msg.get_type()
+        store = self.store
+        if kind == "PARAM_REQUEST_LIST":
+            self._pending = list(range(len(store)))
+            return self.tick(now)
+        if kind == "PARAM_REQUEST_READ":
+            if msg.param_index >= 0:
+                if msg.param_index >= len(store):
+                    self.unknown += 1
+                    self.say(f"param: no index {msg.param_index} (count {len(store)})", 4)
+                    return []
+                return [self.value_message(msg.param_index)]
+            name = _name(msg.param_id)
+            if name not in store.by_name:
+                self.unknown += 1
+                self.say(f"param: unknown {name!r}", 4)
+                return []
+            return [self.value_message(store.index(name))]
+        if kind == "PARAM_SET":
+            return self._set(_name(msg.param_id), msg.param_value, msg.param_type, now)
+        return []
+
+    def _set(self, name: str, wire: float, ptype: int, now: float) -> list:
+        store = self.store
+        d = store.by_name.get(name)
+        if d is None:
+            self.unknown += 1
+            self.sets_refused += 1
+            self.say(f"param set refused: unknown parameter {name!r}", 4)
+            return []
+        old = store.values[name]
+        value = self._decode_set(d, wire, ptype)
+        r = store.set(name, value, armed=self.armed())
+        if not r.ok:
+            self.sets_refused += 1
+            self.say(f"param set refused: {r.reason}", 4)
+        else:
+            self.sets_accepted += 1
+            if r.value != old and self.on_change is not None:
+                try:
+                    self.on_change(d, old, r.value, now)
+                except Exception as exc:   # never leave a value in the store the vehicle does not fly
+                    store.values[name] = old
+                    self.sets_accepted -= 1
+                    self.sets_refused += 1
+                    self.say(f"param set refused: {name}: {exc}", 3)
+        return [self.value_message(store.index(name))]
+
+    def tick(self, now: float) -> list:
+        if not self._pending:
+            return []
+        batch, self._pending = self._pending[:self.per_tick], self._pending[self.per_tick:]
+        return [self.value_message(i) for i in batch]
+
+    def stats(self) -> dict:
+        return {"count": len(self.store), "sets_accepted": self.sets_accepted,
+                "sets_refused": self.sets_refused, "unknown": self.unknown, "changes": self.store.changes}

@@ -1,0 +1,245 @@
+"""Vehicle parameters: definitions, the store over the configuration, the MAVLink protocol (sans-IO)."""
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from quav_autopilot.config import autopilot_config
+from quav_autopilot.control.config import controller_config, load_profile
+from quav_autopilot.params import ParamFileError, ParamService, ParamStore, load_definitions
+from quav_autopilot.params.definitions import MAX_NAME
+from quav_autopilot.params.service import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, int_to_wire, wire_to_int
+from quav_config import ConfigError
+
+GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def make_store(profile: str = "paper") -> ParamStore:
+    ctrl = controller_config(overrides=load_profile(profile))
+    ap = autopilot_config()
+    return ParamStore({"controller": ctrl.raw, "autopilot": ap.raw},
+                      {"controller": lambda raw: controller_config(raw, "parameters"),
+                       "autopilot": lambda raw: autopilot_config(raw, "parameters")})
+
+
+def test_definitions_cover_gains_estimator_rates_failsafe_and_home():
+    defs = load_definitions()
+    names = [d.name for d in defs]
+    assert len(names) == len(set(names)) and all(len(n) <= MAX_NAME for n in names)
+    for loop, axes in (("POS", "XYZ"), ("ATT", "RPY")):
+        for key in ("L1", "L2", "K1", "K2", "EPS"):
+            for a in axes:
+                assert f"ISMC_{loop}_{key}_{a}" in names
+    for n in ("EST_ORDER", "EST_C0", "EST_FEEDBACK", "CTRL_RATE_HZ", "FS_STATE_TO", "HOME_LAT", "HOME_ALT"):
+        assert n in names
+
+
+def test_definitions_refuse_bad_entries_with_the_place_named():
+    bad = {"param": [{"name": "lower_case", "config": "controller", "field": "rates.control_hz",
+                      "type": "float", "when": "live"}]}
+    with pytest.raises(ConfigError, match=r"param\[0\]"):
+        load_definitions(bad, "x.toml")
+    bad = {"param": [{"name": "A", "config": "controller", "field": "rates.control_hz", "type": "double",
+                      "when": "live"}]}
+    with pytest.raises(ConfigError, match="type"):
+        load_definitions(bad, "x.toml")
+    dup = {"param": [{"name": "A", "config": "controller", "field": "rates.control_hz", "type": "float",
+                      "when": "live"}] * 2}
+    with pytest.raises(ConfigError, match="twice"):
+        load_definitions(dup, "x.toml")
+
+
+def test_values_come_from_the_configuration_the_vehicle_started_with():
+    paper, robust = make_store("paper"), make_store("robust")
+    assert paper.values["ISMC_ATT_K1_R"] == 220.0 and paper.values["ISMC_ATT_K1_P"] == 200.0
+    assert paper.values["ISMC_POS_K2_Z"] == 150.0
+    assert robust.values["ISMC_POS_K1_X"] == 10.0 and robust.values["ISMC_ATT_K1_R"] == 40.0
+    assert paper.values["EST_ORDER"] == 1 and paper.values["EST_C0"] == 100.0
+    assert paper.values["RF_KIND"] == 0 and paper.values["EST_FEEDBACK"] == 0
+    assert paper.values["HOME_LAT"] == 473977420 and paper.values["HOME_ALT"] == 488.0
+    assert paper.values["CTRL_RATE_HZ"] == 1000.0 and paper.values["FS_STATE_TO"] == 0.1
+    # nothing set: the tables come back as they went in
+    assert paper.raw("controller") == controller_config(overrides=load_profile("paper")).raw
+
+
+def test_a_set_writes_the_field_and_the_order_picks_the_coefficients():
+    st = make_store()
+    assert st.set("ISMC_ATT_K2_Y", 80.0).ok
+    assert controller_config(st.raw("controller")).inner.k2 == (100.0, 100.0, 80.0)
+    assert st.set("EST_ORDER", 2).ok and st.set("EST_C1", 30.0).ok
+    assert controller_config(st.raw("controller")).estimator_coefficients == (100.0, 30.0)
+    assert st.set("RF_KIND", 1).ok and controller_config(st.raw("controller")).filter_kind == "filter"
+    assert st.set("EST_FEEDBACK", 1).ok and controller_config(st.raw("controller")).estimator_feedback is True
+    assert st.set("HOME_LAT", 515000000).ok
+    assert autopilot_config(st.raw("autopilot")).home_lla[0] == pytest.approx(51.5)
+    assert st.changes == 6
+
+
+@pytest.mark.parametrize("name, value, why", [
+    ("ISMC_POS_K1_X", -5.0, "outside"),
+    ("ISMC_POS_K1_X", math.nan, "finite"),
+    ("ISMC_POS_K1_X", math.inf, "finite"),
+    ("EST_ORDER", 2.5, "integer"),
+    ("EST_ORDER", 9, "outside"),
+    ("RF_KIND", 3, "outside"),
+    ("CTRL_RATE_HZ", 10.0, "outside"),
+    ("NOT_A_PARAM", 1.0, "unknown"),
+])
+def test_a_refused_set_leaves_the_value_and_says_why(name, value, why):
+    st = make_store()
+    before = dict(st.values)
+    r = st.set(name, value)
+    assert not r.ok and why in r.reason
+    assert st.values == before and st.changes == 0
+
+
+def test_disarmed_only_parameters_are_refused_while_armed_and_live_ones_are_not():
+    st = make_store()
+    r = st.set("CTRL_RATE_HZ", 500.0, armed=True)
+    assert not r.ok and "disarmed" in r.reason and st.values["CTRL_RATE_HZ"] == 1000.0
+    assert st.set("CTRL_RATE_HZ", 1000.0, armed=True).ok      # the same value: nothing changes
+    assert st.set("ISMC_ATT_K1_P", 150.0, armed=True).ok
+
+
+def test_the_configuration_schema_has_the_last_word():
+    """A value inside the parameter's own range that the configuration would refuse is refused, with
+    the schema's message (here: the fields a definition table may override)."""
+    defs = load_definitions({"param": [{"name": "MIX_OMEGA_MIN", "config": "controller",
+                                        "field": "mixer.omega_min", "type": "float", "when": "live",
+                                        "min": 0.0, "max": 5000.0}]})
+    ctrl = controller_config()
+    st = ParamStore({"controller": ctrl.raw}, {"controller": lambda raw: controller_config(raw, "parameters")},
+                    defs)
+    r = st.set("MIX_OMEGA_MIN", 2000.0)                 # above omega_max (1000)
+    assert not r.ok and "mixer.omega_min" in r.reason and st.values["MIX_OMEGA_MIN"] == 0.0
+
+
+def test_save_and_load_round_trip(tmp_path):
+    st = make_store()
+    st.set("ISMC_POS_K1_Y", 123.5)
+    st.set("EST_ORDER", 2)
+    f = tmp_path / "vehicle.params"
+    assert st.save(f) == len(st)
+    fresh = make_store()
+    changed = fresh.load(f)
+    assert sorted(changed) == ["EST_ORDER", "ISMC_POS_K1_Y"]
+    assert fresh.values == st.values
+
+
+def test_load_reads_qgc_files_and_is_all_or_nothing(tmp_path):
+    f = tmp_path / "qgc.params"
+    f.write_text("# Onboard parameters\n1\t1\tISMC_ATT_K1_R\t150.0\t9\n1\t1\tEST_ORDER\t2\t6\n")
+    st = make_store()
+    assert sorted(st.load(f)) == ["EST_ORDER", "ISMC_ATT_K1_R"] and st.values["ISMC_ATT_K1_R"] == 150.0
+    for text, where, why in (("ISMC_ATT_K1_R 10\nWHAT 1\n", ":2:", "unknown"),
+                             ("ISMC_ATT_K1_R 10\nEST_ORDER x\n", ":2:", "not a number"),
+                             ("ISMC_ATT_K1_R 10\nEST_ORDER 99\n", ":2:", "outside"),
+                             ("ISMC_ATT_K1_R 10 11\n", ":1:", "NAME VALUE")):
+        bad = tmp_path / "bad.params"
+        bad.write_text(text)
+        st = make_store()
+        before = dict(st.values)
+        with pytest.raises(ParamFileError, match=why) as e:
+            st.load(bad)
+        assert where in str(e.value) and str(bad) in str(e.value)
+        assert st.values == before
+    with pytest.raises(ParamFileError, match="cannot read"):
+        make_store().load(tmp_path / "missing.params")
+
+
+# --- the protocol -------------------------------------------------------------------------------------
+
+class Rig:
+    def __init__(self, armed=False):
+        self.store = make_store()
+        self.armed = armed
+        self.changes, self.texts = [], []
+        self.svc = ParamService(self.store, armed=lambda: self.armed,
+                                on_change=lambda d, old, new, now: self.changes.append((d.name, old, new)),
+                                say=lambda text, sev: self.texts.append(text),
+                                mav=mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+
+    def handle(self, msg):
+        out = self.svc.handle(msg, 1.0)
+        # through the wire and back, as a GCS sees it
+        return [GCS.decode(bytearray(m.pack(self.svc.mav))) for m in out]
+
+
+def value_of(pv):
+    return wire_to_int(pv.param_value) if pv.param_type == MAV_PARAM_TYPE_INT32 else pv.param_value
+
+
+def test_request_list_streams_every_parameter_paced():
+    rig = Rig()
+    first = rig.handle(mavlink.MAVLink_param_request_list_message(1, 1))
+    assert first and rig.svc.per_tick < len(rig.store)
+    assert len(first) == rig.svc.per_tick
+    got = list(first)
+    while True:
+        more = rig.svc.tick(1.0)
+        if not more:
+            break
+        assert len(more) <= rig.svc.per_tick
+        got += more
+    n = len(rig.store)
+    assert [m.param_index for m in got] == list(range(n)) and {m.param_count for m in got} == {n}
+    byname = {m.param_id if isinstance(m.param_id, str) else m.param_id.decode(): m for m in got}
+    assert byname["EST_ORDER"].param_type == MAV_PARAM_TYPE_INT32
+    assert byname["ISMC_ATT_K1_R"].param_type == MAV_PARAM_TYPE_REAL32
+
+
+def test_read_by_name_and_index_and_unknown_ones():
+    rig = Rig()
+    (pv,) = rig.handle(mavlink.MAVLink_param_request_read_message(1, 1, b"HOME_LAT", -1))
+    assert pv.param_id == "HOME_LAT" and value_of(pv) == 473977420
+    i = rig.store.index("ISMC_POS_K2_Z")
+    (pv,) = rig.handle(mavlink.MAVLink_param_request_read_message(1, 1, b"", i))
+    assert pv.param_id == "ISMC_POS_K2_Z" and pv.param_value == 150.0 and pv.param_index == i
+    assert rig.handle(mavlink.MAVLink_param_request_read_message(1, 1, b"NOPE", -1)) == []
+    assert rig.handle(mavlink.MAVLink_param_request_read_message(1, 1, b"", 999)) == []
+    assert len(rig.texts) == 2 and rig.svc.unknown == 2
+
+
+def test_set_is_applied_and_answered_with_the_value_in_force():
+    rig = Rig()
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_P", 150.0, MAV_PARAM_TYPE_REAL32))
+    assert pv.param_value == 150.0 and rig.changes == [("ISMC_ATT_K1_P", 200.0, 150.0)]
+    # refused: the old value goes back out, with the reason
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_P", -1.0, MAV_PARAM_TYPE_REAL32))
+    assert pv.param_value == 150.0 and "outside" in rig.texts[-1] and len(rig.changes) == 1
+    assert rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"BOGUS", 1.0, MAV_PARAM_TYPE_REAL32)) == []
+    assert "unknown" in rig.texts[-1]
+    assert rig.svc.stats()["sets_accepted"] == 1 and rig.svc.stats()["sets_refused"] == 2
+
+
+def test_int_parameters_travel_bytewise_and_c_cast_sets_are_understood():
+    assert wire_to_int(int_to_wire(473977420)) == 473977420
+    assert wire_to_int(int_to_wire(-1220000000)) == -1220000000
+    rig = Rig()
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"EST_ORDER", int_to_wire(2), MAV_PARAM_TYPE_INT32))
+    assert value_of(pv) == 2 and rig.store.values["EST_ORDER"] == 2
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"EST_ORDER", 3.0, MAV_PARAM_TYPE_INT32))
+    assert value_of(pv) == 3                          # 3.0's bits are out of range: C-cast
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"EST_ORDER", 1.0, MAV_PARAM_TYPE_REAL32))
+    assert value_of(pv) == 1
+
+
+def test_while_armed_a_disarmed_only_set_is_refused():
+    rig = Rig(armed=True)
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"CTRL_RATE_HZ", 500.0, MAV_PARAM_TYPE_REAL32))
+    assert pv.param_value == 1000.0 and "disarmed" in rig.texts[-1] and rig.changes == []
+
+
+def test_a_change_the_vehicle_cannot_fly_is_rolled_back():
+    rig = Rig()
+
+    def explode(d, old, new, now):
+        raise RuntimeError("cannot rebuild")
+
+    rig.svc.on_change = explode
+    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_P", 150.0, MAV_PARAM_TYPE_REAL32))
+    assert pv.param_value == 200.0 and rig.store.values["ISMC_ATT_K1_P"] == 200.0
+    assert "cannot rebuild" in rig.texts[-1]
