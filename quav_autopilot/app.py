@@ -294,11 +294,7 @@ class Autopilot:
 
     def load_params(self, path: str) -> list[str]:
         """Start from a parameter file (all or nothing; ParamFileError names file and line)."""
-        before = dict(self.params.values)
-        changed = self.params.load(path, armed=self.supervisor.armed)
-        for name in changed:
-            self._param_changed(self.params.by_name[name], before[name], self.params.values[name], 0.0)
-        return changed
+        return self.param_service.load_file(path, self.clock.now)
 
     def stats_dict(self) -> dict:
         return {

@@ -34,6 +34,8 @@ nor 0, are dropped and counted as `not_for_us`):
   GET_MESSAGE_INTERVAL 510              -> MESSAGE_INTERVAL
   REQUEST_AUTOPILOT_CAPABILITIES 520    -> AUTOPILOT_VERSION
   GET_HOME_POSITION 410                 -> HOME_POSITION (MAVProxy asks every 2 s until it has one)
+  PREFLIGHT_STORAGE 245                 p1 0 read / 1 write / 2 reset the parameters (the service's
+                                        ``storage(op, armed)``; UNSUPPORTED when it has none)
   ====================================  ==============================================================
 
   Anything else -> MAV_RESULT_UNSUPPORTED; bad parameters (NaN where a value is needed, out of range, not
@@ -114,6 +116,7 @@ MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_PREFLIGHT_STORAGE = 245
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_GET_HOME_POSITION = 410
@@ -413,6 +416,8 @@ class GcsLink:
             MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
             MAV_CMD_GET_HOME_POSITION: self._cmd_get_home,
         }
+        if hasattr(self.params, "storage"):
+            self._commands[MAV_CMD_PREFLIGHT_STORAGE] = self._cmd_preflight_storage
         # COMMAND_LONG answers, for retransmissions: (sender, command) -> (key, result, time)
         self._answered: dict[tuple[Peer, int], tuple[bytes, int, float]] = {}
         self._event_cursor = 0
@@ -590,6 +595,14 @@ class GcsLink:
             out.extend(self._statustext(reason, MAV_SEVERITY_WARNING))
         out.extend(extra)
         return out
+
+    def _cmd_preflight_storage(self, cmd: Command, now: float, src: Peer) -> _Outcome:
+        op = cmd.params[0]
+        if op not in (0.0, 1.0, 2.0):
+            return MAV_RESULT_DENIED, f"preflight storage: param1 must be 0, 1 or 2, got {op}", []
+        result, text = self.params.storage(int(op), now)
+        out = self._statustext(text, MAV_SEVERITY_INFO) if result == MAV_RESULT_ACCEPTED and text else []
+        return result, text, out
 
     def _cmd_arm_disarm(self, cmd: Command, now: float, src: Peer) -> _Outcome:
         p1, p2 = cmd.params[0], cmd.params[1]

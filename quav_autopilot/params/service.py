@@ -6,6 +6,8 @@
 - PARAM_SET: checked (name, type, range, armed state, the configuration schema), applied through
   `on_change` (the autopilot: next control step), then PARAM_VALUE is broadcast with the value in force -
   the old one when refused, with a STATUSTEXT saying why.
+- MAV_CMD_PREFLIGHT_STORAGE (through GcsLink, `storage`): 0 reads `storage_path` (all or nothing),
+  1 writes it, 2 resets every parameter to the value the vehicle started with (disarmed only).
 
 Values travel byte-wise (PX4's encoding, declared in AUTOPILOT_VERSION): a REAL32 is the float, an INT32
 its bits in the float field. A GCS that C-casts an integer (sends 2.0 for 2) is understood too: when the
@@ -55,6 +57,7 @@ class ParamService:
         self.say = say or (lambda text, severity: None)
         self.mav = mav                  # GcsLink sets its encoder here when left None
         self.per_tick = per_tick
+        self.storage_path: str | None = None
         self._pending: list[int] = []
         self.sets_accepted = 0
         self.sets_refused = 0
@@ -132,6 +135,44 @@ class ParamService:
                     self.sets_refused += 1
                     self.say(f"param set refused: {name}: {exc}", 3)
         return [self.value_message(store.index(name))]
+
+    # ------------------------------------------------------------------ files
+
+    def _changed(self, before: dict, now: float) -> list[str]:
+        changed = [n for n, v in self.store.values.items() if v != before[n]]
+        if self.on_change is not None:
+            for name in changed:
+                self.on_change(self.store.by_name[name], before[name], self.store.values[name], now)
+        return changed
+
+    def load_file(self, path: str, now: float) -> list[str]:
+        """Set the parameters a file names (ParamFileError, nothing changed, if any is refused)."""
+        before = dict(self.store.values)
+        self.store.load(path, armed=self.armed())
+        return self._changed(before, now)
+
+    def storage(self, op: int, now: float) -> tuple[int, str]:
+        """MAV_CMD_PREFLIGHT_STORAGE: (MAV_RESULT, text)."""
+        from .store import ParamFileError
+
+        if op == 2:
+            if self.armed():
+                return 2, "param reset: only while disarmed"
+            before = dict(self.store.values)
+            self.store.values = dict(self.store.initial)
+            self.store.changes += sum(1 for n in before if before[n] != self.store.values[n])
+            changed = self._changed(before, now)
+            return 0, f"params reset to the start values ({len(changed)} changed)"
+        if not self.storage_path:
+            return 4, "param storage: no parameter file (start the autopilot with --params FILE)"
+        try:
+            if op == 1:
+                n = self.store.save(self.storage_path)
+                return 0, f"params: {n} written to {self.storage_path}"
+            changed = self.load_file(self.storage_path, now)
+            return 0, f"params: {len(changed)} changed from {self.storage_path}"
+        except (OSError, ParamFileError) as exc:
+            return 4, f"param storage: {exc}"
 
     def tick(self, now: float) -> list:
         if not self._pending:

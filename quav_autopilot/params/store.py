@@ -58,6 +58,7 @@ class ParamStore:
         self._base = {k: copy.deepcopy(dict(v)) for k, v in raws.items()}
         self._validate = dict(validate)
         self.values: dict[str, float | int] = {d.name: self._read(d, self._base[d.config]) for d in self.defs}
+        self.initial = dict(self.values)     # as the vehicle started (PREFLIGHT_STORAGE reset)
         self.changes = 0
 
     # ------------------------------------------------------------------ reading

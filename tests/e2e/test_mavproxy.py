@@ -213,3 +213,72 @@ def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, p
         mc = v.latest["MISSION_CURRENT"]
         assert mc.mission_state == 4, mc                    # PAUSED
         assert worst[0] < 0.1, f"the vehicle left its hold point by {worst[0]:.1f} m"
+
+
+def test_mavproxy_fetches_shows_and_sets_parameters(mavproxy_installed, sitl, processes, tmp_path):
+    """MAVProxy downloads the parameter list on connect; `param show` prints a gain; `param set` changes
+    it (the vehicle broadcasts the new value); an out-of-range set is refused (the old value comes back,
+    and MAVProxy shows the vehicle's reason); an INT32 parameter set from MAVProxy arrives intact; the
+    vehicle saves its parameters with PREFLIGHT_STORAGE and a new vehicle starts from that file."""
+    from quav_autopilot.params import load_definitions
+
+    pfile = tmp_path / "vehicle.params"
+    mav_port, my_port = free_port("udp"), free_port("udp")
+    vehicle = sitl(scenario="S1", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl",
+                   autopilot_args=["--params", str(pfile)])
+    with vehicle.connection(my_port) as v:
+        assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
+        values: dict[str, float] = {}
+
+        def record(m):
+            if m.get_type() == "PARAM_VALUE":
+                values[m.param_id] = m.param_value
+        v._listeners.append(record)
+        mav = processes("mavproxy", mavproxy_argv() + [
+            f"--master=udpin:127.0.0.1:{mav_port}", "--no-state", f"--default-modules={MAVPROXY_MODULES}"],
+            tmp_path / "mavproxy.log", cwd=tmp_path)
+        pump = lambda: v.pump(0.05)          # noqa: E731
+        mav.expect(r"Detected vehicle 1:1", 20.0, idle=pump)
+        mark = len(mav.lines)
+        mav.send("param fetch")
+        mav.expect(r"Received (\d+) parameters", 20.0, since=mark, idle=pump)
+        n_params = int(mav.find(r"Received (\d+) parameters", since=mark).group(1))
+        assert n_params == len(load_definitions())
+
+        mark = len(mav.lines)
+        mav.send("param show ISMC_ATT_K1_R")
+        mav.expect(r"ISMC_ATT_K1_R\s+220", 10.0, since=mark, idle=pump)
+
+        mark = len(mav.lines)
+        mav.send("param set ISMC_ATT_K1_R 150")
+        assert v.wait(lambda: values.get("ISMC_ATT_K1_R") == 150.0, 10.0), values.get("ISMC_ATT_K1_R")
+        mav.send("param show ISMC_ATT_K1_R")              # MAVProxy took the vehicle's broadcast
+        mav.expect(r"ISMC_ATT_K1_R\s+150", 10.0, since=mark, idle=pump)
+
+        mark = len(mav.lines)
+        mav.send("param set ISMC_ATT_K1_R -5")
+        mav.expect(r"param set refused: ISMC_ATT_K1_R", 10.0, since=mark, idle=pump)
+        v.pump(0.5)
+        assert values["ISMC_ATT_K1_R"] == 150.0
+
+        mark = len(mav.lines)
+        mav.send("param set EST_ORDER 2")
+        assert v.wait(lambda: "EST_ORDER" in values and struct.unpack("<i", struct.pack("<f", values["EST_ORDER"]))[0] == 2,
+                      10.0), values.get("EST_ORDER")
+
+        mark = len(mav.lines)
+        mav.send("long PREFLIGHT_STORAGE 1")
+        mav.expect(r"PREFLIGHT_STORAGE: ACCEPTED", 10.0, since=mark, idle=pump)
+    codes = vehicle.stop()
+    assert codes == {"autopilot": 0, "plant": 0}, codes
+    saved = dict(line.split("\t") for line in pfile.read_text().splitlines() if not line.startswith("#"))
+    assert float(saved["ISMC_ATT_K1_R"]) == 150.0 and saved["EST_ORDER"] == "2"
+    stats = vehicle.autopilot_stats() or {}
+    assert stats["params"]["sets_accepted"] >= 2 and stats["params"]["sets_refused"] >= 1, stats["params"]
+    # a new vehicle starts from the saved file: both changes are in force before it flies
+    again = sitl(scenario="S1", gcs_ports=[free_port("udp")], name="again", autopilot_args=["--params", str(pfile)])
+    with again.connection(again.gcs_ports[0]) as v2:
+        assert v2.wait_heartbeat(20.0), again.dead()
+    assert again.stop() == {"autopilot": 0, "plant": 0}
+    log = (tmp_path / "again" / "autopilot.log").read_text()
+    assert f"parameters from {pfile}: 2 changed" in log, log

@@ -243,3 +243,44 @@ def test_a_change_the_vehicle_cannot_fly_is_rolled_back():
     (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_P", 150.0, MAV_PARAM_TYPE_REAL32))
     assert pv.param_value == 200.0 and rig.store.values["ISMC_ATT_K1_P"] == 200.0
     assert "cannot rebuild" in rig.texts[-1]
+
+
+def test_preflight_storage_writes_reads_and_resets(tmp_path):
+    rig = Rig()
+    assert rig.svc.storage(1, 0.0)[0] == 4                 # no file configured: FAILED, says why
+    rig.svc.storage_path = str(tmp_path / "vehicle.params")
+    rig.store.set("ISMC_POS_K1_X", 111.0)
+    assert rig.svc.storage(1, 0.0)[0] == 0                 # write
+    rig.store.set("ISMC_POS_K1_X", 222.0)
+    result, text = rig.svc.storage(0, 0.0)                 # read: back to the saved value, applied
+    assert result == 0 and "1 changed" in text
+    assert rig.store.values["ISMC_POS_K1_X"] == 111.0 and rig.changes[-1] == ("ISMC_POS_K1_X", 222.0, 111.0)
+    rig.armed = True
+    assert rig.svc.storage(2, 0.0)[0] == 2                 # reset refused in flight
+    rig.armed = False
+    assert rig.svc.storage(2, 0.0)[0] == 0 and rig.store.values["ISMC_POS_K1_X"] == 200.0
+    (tmp_path / "vehicle.params").write_text("ISMC_POS_K1_X banana\n")
+    before = dict(rig.store.values)
+    result, text = rig.svc.storage(0, 0.0)
+    assert result == 4 and "not a number" in text and rig.store.values == before
+
+
+def test_gcs_link_routes_preflight_storage_to_the_service(tmp_path):
+    from quav_autopilot.link.gcs import GcsLink
+    from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
+
+    rig = Rig()
+    rig.svc.mav = None
+    link = GcsLink(Supervisor(SupervisorConfig(), lambda *a: None), params=rig.svc)
+    assert rig.svc.mav is not None                          # the link lent its encoder
+    rig.svc.storage_path = str(tmp_path / "p.params")
+    vparse = mavlink.MAVLink(None)
+
+    def command(*params):
+        p = list(params) + [0.0] * (7 - len(params))
+        (msg,) = vparse.parse_buffer(GCS.command_long_encode(1, 1, 245, 0, *p).pack(GCS))
+        return [m for m in link.handle(msg, 1.0) if m.get_type() == "COMMAND_ACK"][0].result
+
+    assert command(1.0) == 0 and (tmp_path / "p.params").exists()
+    assert command(7.0) == 2                                # not an operation: DENIED
+    assert GcsLink(Supervisor(SupervisorConfig(), lambda *a: None))._commands.get(245) is None
