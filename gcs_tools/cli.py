@@ -150,6 +150,19 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("wait", parents=[conn], help="wait (vehicle time) for a condition")
     w.add_argument("--for", dest="condition", choices=WAIT_CONDITIONS, default="complete",
                    help="complete (mission), disarmed, landed (on the ground), hold (default complete)")
+    pr = sub.add_parser("param", help="list, get, set, save or load the vehicle's parameters")
+    psub = pr.add_subparsers(dest="param_command", required=True, metavar="ACTION")
+    pl = psub.add_parser("list", parents=[conn], help="every parameter (NAME VALUE)")
+    pl.add_argument("--json", action="store_true", help="one JSON object name -> value")
+    pg = psub.add_parser("get", parents=[conn], help="one parameter")
+    pg.add_argument("name", metavar="NAME")
+    ps = psub.add_parser("set", parents=[conn], help="set one parameter (exit 1 when the vehicle refuses)")
+    ps.add_argument("name", metavar="NAME")
+    ps.add_argument("value", type=float, metavar="VALUE")
+    pv = psub.add_parser("save", parents=[conn], help="write every parameter to FILE (NAME VALUE lines)")
+    pv.add_argument("file", metavar="FILE")
+    pd = psub.add_parser("load", parents=[conn], help="set every parameter FILE names (MAVProxy or QGC format)")
+    pd.add_argument("file", metavar="FILE")
     s = sub.add_parser("status", parents=[conn], help="print a status snapshot")
     s.add_argument("--json", action="store_true", help="one JSON object")
     s.add_argument("--once", action="store_true", help="one snapshot and exit (what status does for now)")
@@ -217,6 +230,8 @@ def _run_online(args) -> int:
                             for n in t.values()} | {m.name.lower() for m in modes.PX4_MODES})
             raise UsageError(f"mode {args.name!r}: unknown; one of {', '.join(names)}")
 
+    if args.command == "param" and args.param_command == "load":
+        _read_param_file(args.file)            # a bad file is reported before any connection
     try:
         link = c.connect(args.listen, args.sysid, args.connect_timeout)
     except OSError as exc:
@@ -263,6 +278,8 @@ def _run_online(args) -> int:
         elif cmd == "wait":
             t = c.wait_for(v, args.condition, _timeout(args, "wait"))
             _say(f"{args.condition} at vehicle time {t:.3f} s")
+        elif cmd == "param":
+            _param(v, args)
         elif cmd == "status":
             d = c.snapshot(v, _timeout(args, "status"))
             _say(json.dumps(d) if args.json else c.format_status(d))
@@ -271,6 +288,78 @@ def _run_online(args) -> int:
     finally:
         v.close()
     return EXIT_OK
+
+
+def _fmt(value) -> str:
+    return str(value) if isinstance(value, int) else f"{value:.9g}"
+
+
+def _param(v, args) -> None:
+    from .commands import Refused
+    from .param_client import INT32
+
+    sub = args.param_command
+    t = _timeout(args, "command")
+    if sub in ("list", "save"):
+        params = v.fetch_params(_timeout(args, "transfer"))
+        if sub == "save":
+            lines = [f"{p.name}\t{_fmt(p.value)}" for p in params.values()]
+            Path(args.file).write_text("# parameters of system %d (NAME VALUE)\n" % args.sysid + "\n".join(lines) + "\n")
+            _say(f"saved {len(lines)} parameters of system {args.sysid} to {args.file}")
+        elif args.json:
+            _say(json.dumps({p.name: p.value for p in params.values()}))
+        else:
+            for p in params.values():
+                _say(f"{p.name:<16} {_fmt(p.value)}")
+        return
+    if sub == "get":
+        p = v.read_param(args.name, t)
+        if p is None:
+            raise Refused(f"the vehicle has no parameter {args.name!r}")
+        _say(f"{p.name:<16} {_fmt(p.value)}")
+        return
+    if sub == "set":
+        wanted = {args.name: args.value}
+    else:
+        wanted = _read_param_file(args.file)
+    for name, value in wanted.items():
+        try:
+            ok, echo, text = v.set_param(name, value, t)
+        except KeyError as exc:
+            raise Refused(str(exc.args[0])) from None
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        if not ok:
+            raise Refused(f"{name}: refused, still {_fmt(echo.value)}" + (f" ({text})" if text else ""))
+        _say(f"{name} = {_fmt(echo.value)}" + (" (INT32)" if echo.type == INT32 else ""))
+
+
+def _read_param_file(path: str) -> dict[str, float]:
+    """NAME VALUE lines (MAVProxy `param save`, ours) or QGC's five columns; errors name file and line."""
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path}: cannot read: {exc}") from None
+    out: dict[str, float] = {}
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cols = line.replace(",", " ").split()
+        if len(cols) == 5 and cols[0].isdigit() and cols[1].isdigit():
+            cols = cols[2:4]
+        if len(cols) != 2:
+            raise UsageError(f"{path}:{n}: expected NAME VALUE, got {line!r}")
+        try:
+            value = float(cols[1])
+        except ValueError:
+            raise UsageError(f"{path}:{n}: {cols[0]}: not a number: {cols[1]!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise UsageError(f"{path}:{n}: {cols[0]}: not a finite number")
+        out[cols[0]] = value
+    if not out:
+        raise UsageError(f"{path}: no parameters")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,6 +22,7 @@ from quav_wire.codec import pymavlink_crc_table  # noqa: E402
 from quav_wire.framing import FrameParser  # noqa: E402
 
 from .mission_client import MissionClient  # noqa: E402
+from .param_client import ParamClient, ParamValue, decode_value, encode_set  # noqa: E402
 
 GCS_SYSID, GCS_COMPID = 255, 190
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
@@ -244,3 +245,51 @@ class VehicleConnection:
         if mc is not None and getattr(mc, "mission_state", 0) == 5:
             return True
         return any("mission complete" in t for _, _, t in self.texts)
+
+    # ------------------------------------------------------------------ parameters
+
+    def fetch_params(self, timeout_s: float = 20.0) -> dict[str, ParamValue]:
+        """Every parameter, by name (missing indices re-read, as QGC does)."""
+        client = ParamClient(self.mav, self.target)
+        self._transfer(client, client.start_list, timeout_s)
+        if not client.ok:
+            raise RuntimeError(f"parameter download failed: {client.error or 'timed out'}")
+        return client.by_name()
+
+    def _echo_of(self, name: str, send, timeout_s: float, retries: int) -> ParamValue | None:
+        """Send (and re-send) a request until a PARAM_VALUE named `name` comes back."""
+        got: list[ParamValue] = []
+
+        def take(m):
+            if m.get_type() == "PARAM_VALUE":
+                p = decode_value(m)
+                if p.name == name:
+                    got.append(p)
+        self._listeners.append(take)
+        try:
+            for _ in range(retries + 1):
+                send()
+                if self.wait(lambda: bool(got), timeout_s):
+                    return got[0]
+        finally:
+            self._listeners.remove(take)
+        return None
+
+    def read_param(self, name: str, timeout_s: float = 3.0, retries: int = 3) -> ParamValue | None:
+        """One parameter by name; None when the vehicle has no such parameter."""
+        return self._echo_of(name, lambda: self.send(
+            self.mav.param_request_read_encode(*self.target, name.encode(), -1)), timeout_s, retries)
+
+    def set_param(self, name: str, value: float, timeout_s: float = 3.0) -> tuple[bool, ParamValue, str]:
+        """PARAM_SET in the parameter's own type; (taken, the value in force, the vehicle's reason)."""
+        current = self.read_param(name, timeout_s)
+        if current is None:
+            raise KeyError(f"the vehicle has no parameter {name!r}")
+        before = len(self.texts)
+        msg = encode_set(self.mav, self.target, name, value, current.type)
+        echo = self._echo_of(name, lambda: self.send(msg), timeout_s, 2)
+        if echo is None:
+            raise RuntimeError(f"no answer to the set of {name}")
+        self.pump(0.05)                          # the reason's STATUSTEXT follows the echo
+        text = "; ".join(t for _, _, t in self.texts[before:])
+        return ParamClient.set_result(echo, value), echo, text

@@ -67,3 +67,47 @@ def test_quav_gcs_flies_a_short_mission_lands_and_disarms(sitl, tmp_path):
     assert d["position_ned_m"][2] > -0.15, d
     codes = vehicle.stop()
     assert codes == {"autopilot": 0, "plant": 0}, codes
+
+
+def test_quav_gcs_lists_gets_sets_saves_and_loads_parameters(sitl, tmp_path):
+    from quav_autopilot.params import load_definitions
+
+    port = free_port("udp")
+    vehicle = sitl(scenario="S1", speed=0.0, gcs_ports=[port])
+
+    def run(*argv):
+        return quav_gcs(port, "param", *argv)
+
+    def ok(*argv) -> str:
+        r = run(*argv)
+        assert r.returncode == 0, (argv, r.returncode, r.stdout, r.stderr, vehicle.dead())
+        return r.stdout
+
+    listed = json.loads(ok("list", "--json"))
+    assert set(listed) == {d.name for d in load_definitions()}
+    assert listed["ISMC_POS_K2_Z"] == 150.0 and listed["EST_ORDER"] == 1 and listed["HOME_LAT"] == 473977420
+    assert ok("get", "ISMC_ATT_K1_P").split() == ["ISMC_ATT_K1_P", "200"]
+    assert "ISMC_ATT_K1_P = 175" in ok("set", "ISMC_ATT_K1_P", "175")
+    assert "EST_ORDER = 2 (INT32)" in ok("set", "EST_ORDER", "2")
+    # refusals: exit 1 with the vehicle's reason; the value stays
+    r = run("set", "ISMC_ATT_K1_P", "-1")
+    assert r.returncode == 1 and "refused, still 175" in r.stderr and "outside" in r.stderr, r
+    r = run("set", "NO_SUCH", "1")
+    assert r.returncode == 1 and "no parameter 'NO_SUCH'" in r.stderr, r
+    r = run("set", "EST_ORDER", "2.5")
+    assert r.returncode == 2 and "integer" in r.stderr, r
+    saved = tmp_path / "saved.params"
+    assert "saved" in ok("save", str(saved))
+    text = saved.read_text()
+    assert "ISMC_ATT_K1_P\t175\n" in text and "EST_ORDER\t2\n" in text
+    # a QGC-format file loads; a bad one is refused before any connection, naming the line
+    qgc = tmp_path / "qgc.params"
+    qgc.write_text("1\t1\tISMC_ATT_K1_P\t190.0\t9\n1\t1\tSUP_TKO_ALT\t3.0\t9\n")
+    out = ok("load", str(qgc))
+    assert "ISMC_ATT_K1_P = 190" in out and "SUP_TKO_ALT = 3" in out
+    bad = tmp_path / "bad.params"
+    bad.write_text("ISMC_ATT_K1_P 190\nSUP_TKO_ALT lots\n")
+    r = run("load", str(bad))
+    assert r.returncode == 2 and f"{bad}:2" in r.stderr and "not a number" in r.stderr, r
+    assert json.loads(ok("list", "--json"))["ISMC_ATT_K1_P"] == 190.0
+    assert vehicle.stop() == {"autopilot": 0, "plant": 0}

@@ -284,3 +284,47 @@ def test_gcs_link_routes_preflight_storage_to_the_service(tmp_path):
     assert command(1.0) == 0 and (tmp_path / "p.params").exists()
     assert command(7.0) == 2                                # not an operation: DENIED
     assert GcsLink(Supervisor(SupervisorConfig(), lambda *a: None))._commands.get(245) is None
+
+
+def test_ground_client_downloads_the_list_through_losses():
+    """gcs_tools' ParamClient against the vehicle's service, over encoded bytes, dropping every 7th
+    PARAM_VALUE: the gaps are re-read by index once the stream goes quiet."""
+    from gcs_tools.param_client import ParamClient
+
+    rig = Rig()
+    vparse, gparse = mavlink.MAVLink(None), mavlink.MAVLink(None)
+    client = ParamClient(GCS, (1, 1))
+    now, sent = 0.0, 0
+    to_vehicle = client.start_list(now)
+    while client.busy and now < 10.0:
+        out = []
+        for m in to_vehicle:
+            for msg in vparse.parse_buffer(bytearray(m.pack(GCS))) or []:
+                out += rig.svc.handle(msg, now)
+        out += rig.svc.tick(now)
+        to_vehicle = []
+        for m in out:
+            sent += 1
+            if sent % 7 == 0:
+                continue                          # lost on the way
+            for msg in gparse.parse_buffer(bytearray(m.pack(rig.svc.mav))) or []:
+                to_vehicle += client.handle(msg, now)
+        to_vehicle += client.tick(now)
+        now += 0.004
+    assert client.ok, client.error
+    got = client.by_name()
+    assert len(got) == len(rig.store) and sent > len(rig.store)
+    assert {n: p.value for n, p in got.items()} == pytest.approx(rig.store.values)
+    assert got["HOME_LAT"].value == 473977420
+
+
+def test_ground_client_gives_up_on_a_silent_vehicle():
+    from gcs_tools.param_client import ParamClient
+
+    client = ParamClient(GCS, (1, 1), gap_s=0.3, retries=2)
+    client.start_list(0.0)
+    t, asks = 0.0, 0
+    while client.busy:
+        t += 0.1
+        asks += len(client.tick(t))
+    assert not client.ok and "no parameters" in client.error and asks == 2
