@@ -90,6 +90,7 @@ class Autopilot:
             self.recorder = ControlRecorder(log)
             self._events = log
         self.on_event: Callable[[str, dict], None] | None = None
+        self._logged_events = 0         # supervisor events already in the log
 
     # ------------------------------------------------------------------ HIL side (hot path)
 
@@ -259,6 +260,15 @@ class Autopilot:
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
+        events = self.supervisor.events
+        if self.log is not None and len(events) > self._logged_events:
+            for ev in events[self._logged_events:]:
+                value = ev.value.name if hasattr(ev.value, "name") else ev.value
+                rec = {"kind": ev.kind, "value": value}
+                if ev.kind == "text":
+                    rec["severity"] = ev.severity
+                self.log.event("/autopilot/events", now, rec)
+            self._logged_events = len(events)
 
     def attach_gcs(self, gcs) -> None:
         self.gcs = gcs

@@ -538,7 +538,10 @@ def test_a_parameter_set_in_flight_changes_the_next_control_step_and_is_logged(t
     sim.run(1.0)
     assert sim.ap.supervisor.mode == Mode.MISSION and max(map(abs, sim.ap.controller.inner.error)) < 1e-4
     log.close()
-    events = [m for _, m in read_log(tmp_path / "autopilot.mcap").messages("/autopilot/events")
-              if m.get("kind") == "param"]
+    logged = [m for _, m in read_log(tmp_path / "autopilot.mcap").messages("/autopilot/events")]
+    events = [m for m in logged if m.get("kind") == "param"]
     assert len(events) == 1
+    # the supervisor's events are in the log too: armed, the mode change, the refusals' texts
+    assert {"kind": "armed", "value": True} in logged and {"kind": "mode", "value": "MISSION"} in logged
+    assert any(m["kind"] == "text" and "param set refused" in m["value"] for m in logged)
     assert events[0]["name"] == "ISMC_ATT_K1_R" and events[0]["old"] == 220.0 and events[0]["new"] == 150.0
