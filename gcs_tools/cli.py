@@ -150,6 +150,17 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("wait", parents=[conn], help="wait (vehicle time) for a condition")
     w.add_argument("--for", dest="condition", choices=WAIT_CONDITIONS, default="complete",
                    help="complete (mission), disarmed, landed (on the ground), hold (default complete)")
+    rp = sub.add_parser("report", help="tracking, effort and estimator numbers of a run's log (offline)")
+    rp.add_argument("log", metavar="LOG", help="autopilot.mcap, or a `quav-sitl run --out` folder")
+    rp.add_argument("--format", choices=("text", "markdown", "json"), default="text")
+    rp.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    pp = sub.add_parser("plot", help="PNG figures of a run's log (offline; needs matplotlib)")
+    pp.add_argument("log", metavar="LOG", help="autopilot.mcap, or a run folder")
+    pp.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG files")
+    cp = sub.add_parser("compare", help="two runs' whole-mission numbers side by side (offline)")
+    cp.add_argument("a", metavar="LOG_A")
+    cp.add_argument("b", metavar="LOG_B")
+    cp.add_argument("--format", choices=("text", "markdown", "json"), default="text")
     pr = sub.add_parser("param", help="list, get, set, save or load the vehicle's parameters")
     psub = pr.add_subparsers(dest="param_command", required=True, metavar="ACTION")
     pl = psub.add_parser("list", parents=[conn], help="every parameter (NAME VALUE)")
@@ -200,6 +211,32 @@ def cmd_export(args) -> int:
         _say(f"exported {args.mission} ({n} items) to {args.output} as {fmt}")
     else:
         sys.stdout.write(text)
+    return EXIT_OK
+
+
+def cmd_offline_log(args) -> int:
+    """report / plot / compare: read logs, no vehicle."""
+    from .report import ReportError, build_report, compare, format_compare, format_report, load_run
+
+    try:
+        if args.command == "report":
+            text = format_report(build_report(load_run(args.log)), args.format)
+            if args.output:
+                Path(args.output).write_text(text)
+                _say(f"report of {args.log} written to {args.output}")
+            else:
+                sys.stdout.write(text)
+        elif args.command == "compare":
+            a, b = build_report(load_run(args.a)), build_report(load_run(args.b))
+            sys.stdout.write(format_compare(compare(a, b), args.format))
+        else:
+            from .plots import plot_run
+            paths = plot_run(load_run(args.log), args.out)
+            _say(f"{len(paths)} figures in {args.out}: " + ", ".join(p.name for p in paths))
+    except ReportError as exc:
+        raise UsageError(str(exc)) from None
+    except RuntimeError as exc:          # matplotlib missing
+        raise UsageError(str(exc)) from None
     return EXIT_OK
 
 
@@ -371,6 +408,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "mission" and args.mission_command == "export":
             return cmd_export(args)
+        if args.command in ("report", "plot", "compare"):
+            return cmd_offline_log(args)
         return _run_online(args)
     except UsageError as exc:
         _err(f"error: {exc}")

@@ -91,6 +91,7 @@ class Autopilot:
             self._events = log
         self.on_event: Callable[[str, dict], None] | None = None
         self._logged_events = 0         # supervisor events already in the log
+        self._logged_plan = None        # the manoeuvre whose path is in the log
 
     # ------------------------------------------------------------------ HIL side (hot path)
 
@@ -269,6 +270,10 @@ class Autopilot:
                     rec["severity"] = ev.severity
                 self.log.event("/autopilot/events", now, rec)
             self._logged_events = len(events)
+        plan = self.supervisor.plan
+        if self.recorder is not None and plan is not None and plan is not self._logged_plan:
+            self._logged_plan = plan
+            self.recorder.record_path(now, plan)
 
     def attach_gcs(self, gcs) -> None:
         self.gcs = gcs

@@ -17,6 +17,9 @@ class TruthRecorder:
         self.log = log
         self.truth = log.channel("/plant/truth", TRUTH, description="ground truth state")
         self.wrench = log.channel("/plant/wrench", WRENCH, description="forces and torques on the vehicle")
+        # Foxglove / Lichtblick: the 3D panel draws this pose inside the z-up world of /tf
+        self.pose = log.pose_channel("/plant/pose", description="ground-truth pose (foxglove.PoseInFrame, NED)")
+        log.frame_transform(0.0)
         self._ground = None
         self._held = None
 
@@ -25,6 +28,7 @@ class TruthRecorder:
         self.truth.write(t, (t, plant.position, plant.velocity, plant.quaternion, plant.body_rates, plant.euler))
         self.wrench.write(t, (t, plant.thrust, plant.rotor_torque, plant.external_force_world,
                               plant.external_torque_body, plant.rotor_speeds, plant.on_ground))
+        self.pose.write(t, plant.position, plant.quaternion)
         if plant.on_ground != self._ground:
             if self._ground is not None:
                 self.event(t, "touchdown" if plant.on_ground else "lift-off")

@@ -153,6 +153,11 @@ class Supervisor:
     def text(self, msg: str, severity: int = 6) -> None:
         self.events.append(Event("text", msg, severity))
 
+    @property
+    def plan(self) -> Mission | None:
+        """The manoeuvre in force (a mission, takeoff, landing, RTL or brake-and-hold), if any."""
+        return self._plan
+
     def _state_fresh(self, t: float) -> bool:
         return self._last_state_t is not None and t - self._last_state_t <= self.cfg.state_timeout_s
 

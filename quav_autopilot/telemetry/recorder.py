@@ -7,6 +7,8 @@ Channels (one per signal group; vectors in NED / FRD, SI units, rad):
   /autopilot/control    thrust u_T [N], tau [N m], omega [rad/s], u (0..1), sigma_pos, sigma_att,
                         eta_d, eta_dot_d, saturated
   /autopilot/estimator  f_e [N] (world), tau_e [N m] (generalised), mass [kg]
+  /autopilot/pose       the estimate as foxglove.PoseInFrame (frame "ned", placed in a z-up world by /tf)
+  /autopilot/reference_path  the planned path of each manoeuvre as foxglove.PosesInFrame, at its start
 """
 from __future__ import annotations
 
@@ -30,9 +32,18 @@ class ControlRecorder:
         self.errors = log.channel("/autopilot/errors", ERRORS, description="tracking errors, actual - desired")
         self.control = log.channel("/autopilot/control", CONTROL, description="ISMC outputs and internals")
         self.estimator = log.channel("/autopilot/estimator", ESTIMATOR, description="wrench and mass estimates")
+        self.pose = log.pose_channel("/autopilot/pose", description="estimated pose (foxglove.PoseInFrame, NED)")
+        self.path = log.path_channel("/autopilot/reference_path", description="planned path of the manoeuvre")
+        log.frame_transform(0.0)
+
+    def record_path(self, t: float, plan, step_s: float = 0.1) -> None:
+        """The whole planned path of a manoeuvre starting at t (sampled every step_s of its time)."""
+        n = max(1, int(plan.duration / step_s))
+        self.path.write(t, [plan.sample(min(plan.duration, k * step_s)).p for k in range(n + 1)])
 
     def record(self, t: float, state, ref, ctrl) -> None:
         self.estimate.write(t, (t, state.p, state.v, state.q, state.omega, ctrl.eta))
+        self.pose.write(t, state.p, state.q)
         self.setpoint.write(t, (t, ref.p, ref.v, ref.a, ref.j, ref.yaw, ref.yaw_rate, ref.yaw_acc, ref.segment))
         outer, inner = ctrl.outer, ctrl.inner
         self.errors.write(t, (t, outer.error, outer.error_rate, inner.error, inner.error_rate))

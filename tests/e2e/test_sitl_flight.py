@@ -86,6 +86,16 @@ def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transpor
     plant = read_log(tmp_path / "plant.mcap")
     assert "/plant/truth" in plant.topics and plant.count("/plant/truth") > 1000
     assert "summary" in ap.metadata
+    # what Foxglove / Lichtblick draw as they are: poses, the NED frame, the planned path
+    for log, topic, schema in ((ap, "/autopilot/pose", "foxglove.PoseInFrame"),
+                               (plant, "/plant/pose", "foxglove.PoseInFrame"),
+                               (ap, "/autopilot/reference_path", "foxglove.PosesInFrame"),
+                               (ap, "/tf", "foxglove.FrameTransform"), (plant, "/tf", "foxglove.FrameTransform")):
+        assert log.channels[topic].schema_name == schema and log.count(topic) >= 1, topic
+    assert ap.count("/autopilot/pose") == ap.count("/autopilot/estimate")
+    paths = [m for _, m in ap.messages("/autopilot/reference_path")]      # hold, mission, hold
+    longest = max(paths, key=lambda m: len(m["poses"]))
+    assert len(longest["poses"]) > 1000 and longest["frame_id"] == "ned"  # the whole mission at 10 Hz
 
 
 def test_ground_start_takes_off_flies_lands_and_disarms(tmp_path):
