@@ -25,6 +25,7 @@ from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.jitter import Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
+from .telemetry.battery import Battery
 from .telemetry.tracking_stats import TrackingStats
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -92,6 +93,8 @@ class Autopilot:
         self.on_event: Callable[[str, dict], None] | None = None
         self._logged_events = 0         # supervisor events already in the log
         self._logged_plan = None        # the manoeuvre whose path is in the log
+        self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
+        self._aux_due = 0.0
 
     # ------------------------------------------------------------------ HIL side (hot path)
 
@@ -258,6 +261,13 @@ class Autopilot:
         s = self.state
         if self.gcs is not None:
             self.gcs.update_state(s)
+        if now >= self._aux_due:           # telemetry-only bookkeeping, at the GCS side's 250 Hz
+            self._aux_due = now + 0.004
+            c = self.controller
+            self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
+                                self.ctrl_cfg.c_q)
+            if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
+                self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p)
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
@@ -277,6 +287,13 @@ class Autopilot:
 
     def attach_gcs(self, gcs) -> None:
         self.gcs = gcs
+        if hasattr(gcs, "outputs"):
+            gcs.outputs.battery = self.battery
+
+    @property
+    def _thrust_max(self) -> float:
+        cfg = self.ctrl_cfg
+        return 4.0 * cfg.c_t * cfg.omega_max ** 2
 
     # ------------------------------------------------------------------ parameters
 

@@ -45,13 +45,17 @@ nor 0, are dropped and counted as `not_for_us`):
 * legacy SET_MODE (QGC's PX4 plugin uses it) -> like DO_SET_MODE; acknowledged as DO_SET_MODE, as PX4 does;
 * PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET -> the parameter service (the seam: any object with
   `handle(msg, now, sender)` and `tick(now)`; by default a read-only `ParamTable`);
-* HEARTBEAT (GCS presence, `peers`), TIMESYNC (answered as PX4 does), REQUEST_DATA_STREAM (accepted
-  silently: streams are set with SET_MESSAGE_INTERVAL), SYSTEM_TIME, RADIO_STATUS, COMMAND_ACK, STATUSTEXT:
-  accepted without reply; anything else is counted by type as unknown.
+* REQUEST_DATA_STREAM (the legacy stream request) -> DATA_STREAM with the group's current rate; rates
+  are not changed by it, as on PX4 (SET_MESSAGE_INTERVAL sets them; MAVProxy asks for every group at
+  4 Hz on connect, which would throttle the 50 Hz state streams);
+* HEARTBEAT (GCS presence, `peers`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
+  COMMAND_ACK, STATUSTEXT: accepted without reply; anything else is counted by type as unknown.
 
 Outgoing telemetry (default rates, settable per message id by SET_MESSAGE_INTERVAL or `set_interval`):
 HEARTBEAT 1 Hz, SYS_STATUS 1 Hz, ATTITUDE 50 Hz, LOCAL_POSITION_NED 50 Hz, GLOBAL_POSITION_INT 10 Hz,
-EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, HOME_POSITION 0.5 Hz. Supervisor events go out as they
+EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, HOME_POSITION 0.5 Hz, and (streams.py) VFR_HUD 4 Hz,
+GPS_RAW_INT 5 Hz, ATTITUDE_QUATERNION 10 Hz, NAV_CONTROLLER_OUTPUT 2 Hz, SERVO_OUTPUT_RAW 5 Hz,
+BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz. Supervisor events go out as they
 happen: texts as STATUSTEXT, reached items as MISSION_ITEM_REACHED, current-item, mission-state and plan
 changes as MISSION_CURRENT, mode and arming changes as an extra HEARTBEAT, landed-state changes as an extra
 EXTENDED_SYS_STATE. Streams run on fixed grids of integer microseconds (`RateGroup`), so they never drift.
@@ -77,6 +81,7 @@ from ..runtime.supervisor import Event, Mode, Result, Supervisor
 from . import mission_items as mi
 from . import modes
 from .mission_protocol import MissionServer
+from . import streams
 
 Peer = tuple[int, int]
 
@@ -200,11 +205,23 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     MSG_EXTENDED_SYS_STATE: 5.0,
     MSG_MISSION_CURRENT: 1.0,
     MSG_HOME_POSITION: 0.5,
+    **streams.DEFAULT_RATES_HZ,
+}
+
+#: REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) -> the messages they stand for here (ArduPilot's grouping)
+DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
+    1: (streams.MSG_GPS_RAW_INT,),
+    2: (MSG_SYS_STATUS, MSG_MISSION_CURRENT, streams.MSG_NAV_CONTROLLER_OUTPUT),
+    3: (streams.MSG_SERVO_OUTPUT_RAW,),
+    6: (MSG_LOCAL_POSITION_NED, MSG_GLOBAL_POSITION_INT),
+    10: (MSG_ATTITUDE,),
+    11: (streams.MSG_VFR_HUD,),
+    12: (streams.MSG_BATTERY_STATUS, streams.MSG_ALTITUDE),
 }
 
 _MISSION_TYPES = MissionServer.MESSAGE_TYPES
 _PARAM_TYPES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
-_SILENT_TYPES = frozenset({"REQUEST_DATA_STREAM", "SYSTEM_TIME", "RADIO_STATUS", "COMMAND_ACK",
+_SILENT_TYPES = frozenset({"SYSTEM_TIME", "RADIO_STATUS", "COMMAND_ACK",
                            "STATUSTEXT", "HEARTBEAT", "TIMESYNC"})
 #: Commands that only read: always answered afresh (never from the retransmission cache), no STATUSTEXT.
 _QUERY_COMMANDS = frozenset({MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
@@ -394,6 +411,10 @@ class GcsLink:
             MSG_MISSION_CURRENT: self._mission_current,
             MSG_HOME_POSITION: self._home_position,
         }
+        self.outputs = streams.Outputs()
+        for msgid, build in streams.BUILDERS.items():
+            self._builders[msgid] = (lambda now, b=build: b(self._mav, now, self._usable_state(), self.outputs,
+                                                            self.cfg.home_lla, self.sup.cfg.home))
         for msgid in self._default_hz:
             if msgid not in self._builders:
                 raise ValueError(f"no telemetry stream for message id {msgid}")
@@ -544,6 +565,8 @@ class GcsLink:
             return self.params.handle(msg, now, src)
         if name == "SET_MODE":
             return self._on_set_mode(msg, now, src)
+        if name == "REQUEST_DATA_STREAM":
+            return self._data_streams(msg)
         if name in _SILENT_TYPES:
             self.silent += 1
             if name == "HEARTBEAT":
@@ -554,6 +577,25 @@ class GcsLink:
         self.unknown += 1
         self.unknown_types[name] = self.unknown_types.get(name, 0) + 1
         return []
+
+    def _data_streams(self, msg) -> list:
+        """DATA_STREAM for the requested group (every group for MAV_DATA_STREAM_ALL): its fastest rate."""
+        ids = sorted(DATA_STREAM_GROUPS) if msg.req_stream_id == 0 else [msg.req_stream_id]
+        out = []
+        for sid in ids:
+            msgids = DATA_STREAM_GROUPS.get(sid)
+            if msgids is None:
+                continue
+            periods = [self._streams[m].period_us for m in msgids if self._streams.get(m) is not None]
+            hz = int(round(1e6 / min(periods))) if periods else 0
+            out.append(self._mav.data_stream_encode(sid, min(hz, UINT16_MAX), 1 if periods else 0))
+        return out
+
+    def update_outputs(self, u, thrust_n: float, thrust_max_n: float, eta_d, ref_p) -> None:
+        """The controller's last outputs (the app sets them every step): SERVO_OUTPUT_RAW, VFR_HUD's
+        throttle and NAV_CONTROLLER_OUTPUT read them."""
+        o = self.outputs
+        o.u, o.thrust_n, o.thrust_max_n, o.eta_d, o.ref_p, o.valid = u, thrust_n, thrust_max_n, eta_d, ref_p, True
 
     def _track_loss(self, hdr: Peer, msg) -> None:
         if hdr[0] == 0:            # never packed (built in-process): no sequence number
@@ -894,9 +936,13 @@ class GcsLink:
         health = present & ~ESTIMATE_BITS
         if self._fresh(now):
             health |= present & ESTIMATE_BITS
+        b = self.outputs.battery
+        volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
+            min(UINT16_MAX - 1, int(round(b.voltage_v * 1000.0))), min(32767, int(round(b.current_a * 100.0))),
+            int(round(100.0 * b.remaining)))
         return self._mav.sys_status_encode(
             present, present, health, 0,
-            UINT16_MAX, -1, -1,                    # battery: voltage, current, remaining unknown
+            volt, amps, left,
             min(self._drop_rate(), 10000), min(self.bad_packets, UINT16_MAX), 0, 0, 0, 0)
 
     def _attitude(self, now: float):

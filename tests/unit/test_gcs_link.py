@@ -391,12 +391,20 @@ def test_messages_for_others_are_ignored_and_counted(rig):
 def test_silent_unknown_and_own_messages(rig):
     assert rig.send(rig.g.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
                                            0, 0, 0, 3)) == []
-    assert rig.send(rig.g.request_data_stream_encode(1, 1, 0, 4, 1)) == []
+    # the legacy stream request (MAVProxy: every group at 4 Hz) is answered with each group's rate,
+    # and changes none of them
+    out = rig.send(rig.g.request_data_stream_encode(1, 1, 0, 4, 1))
+    assert [(m.stream_id, m.message_rate, m.on_off) for m in out] == [
+        (1, 5, 1), (2, 2, 1), (3, 5, 1), (6, 50, 1), (10, 50, 1), (11, 4, 1), (12, 5, 1)]
+    assert rig.link.interval_us("ATTITUDE") == 20_000
+    (m,) = rig.send(rig.g.request_data_stream_encode(1, 1, 10, 4, 1))
+    assert (m.stream_id, m.message_rate) == (10, 50)
+    assert rig.send(rig.g.request_data_stream_encode(1, 1, 99, 4, 1)) == []
     assert rig.send(rig.g.manual_control_encode(1, 0, 0, 500, 0, 0)) == []
     assert rig.send(rig.g.heartbeat_encode(2, 12, 0, 0, 3, 3), src=(1, 1)) == []
     st = rig.link.link_stats
     assert st["unknown"] == 1 and st["unknown_types"] == {"MANUAL_CONTROL": 1}
-    assert st["silent"] == 2 and st["own_echo"] == 1 and st["received"] == 4
+    assert st["silent"] == 1 and st["own_echo"] == 1 and st["received"] == 6
     assert GCS in rig.link.peers
 
 
@@ -430,9 +438,11 @@ def count_types(rig, t0, t1, dt=0.001):
 def test_telemetry_rates_over_two_seconds(rig):
     rig.set_state()
     counts = count_types(rig, 0.0, 2.0)
+    # NAV_CONTROLLER_OUTPUT waits for the controller's outputs, BATTERY_STATUS for a battery
     assert counts == {"HEARTBEAT": 2, "SYS_STATUS": 2, "ATTITUDE": 100, "LOCAL_POSITION_NED": 100,
                       "GLOBAL_POSITION_INT": 20, "EXTENDED_SYS_STATE": 10, "MISSION_CURRENT": 2,
-                      "HOME_POSITION": 1}
+                      "HOME_POSITION": 1, "VFR_HUD": 8, "GPS_RAW_INT": 10, "ATTITUDE_QUATERNION": 20,
+                      "SERVO_OUTPUT_RAW": 10, "ALTITUDE": 10, "SYSTEM_TIME": 2, "TIMESYNC": 1}
 
 
 def test_no_state_means_no_state_telemetry(rig):
@@ -456,7 +466,7 @@ def test_set_message_interval_changes_disables_and_restores(rig):
     assert count_types(rig, 4.0, 6.0)["ATTITUDE"] == 100
     assert ack_of(rig.command(gcs.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 500_000)).result == ACCEPTED
     assert count_types(rig, 6.0, 8.0)["HEARTBEAT"] == 4
-    out = rig.command(gcs.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 200_000)
+    out = rig.command(gcs.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_RAW_IMU, 200_000)
     assert ack_of(out).result == UNSUPPORTED
 
 
@@ -546,7 +556,7 @@ def test_mavproxy_connect_requests(rig):
     # MAVProxy asks GET_HOME_POSITION (410) addressed to component 0 until it has a HOME_POSITION
     out = rig.command(gcs.MAV_CMD_GET_HOME_POSITION, target=(1, 0))
     assert ack_of(out, 410).result == ACCEPTED and of_type(out, "HOME_POSITION")
-    out = rig.command(gcs.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
+    out = rig.command(gcs.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_RAW_IMU)
     assert ack_of(out).result == UNSUPPORTED and not texts(out)
     out = rig.command(gcs.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_ATTITUDE)   # no state yet
     assert ack_of(out).result == TEMP_REJECTED and not texts(out)

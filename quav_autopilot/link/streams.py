@@ -1,0 +1,138 @@
+"""Builders of the telemetry a ground station expects beyond the basics (GcsLink registers them as
+streams): VFR_HUD, GPS_RAW_INT, ATTITUDE_QUATERNION, NAV_CONTROLLER_OUTPUT, SERVO_OUTPUT_RAW,
+BATTERY_STATUS, ALTITUDE, SYSTEM_TIME, TIMESYNC. Pure functions of the state, the controller's outputs
+and the home point; each returns one pymavlink message, or None while its inputs are missing.
+
+GPS_RAW_INT reports the estimate as a 3D fix (the state comes from mocap in SITL: accuracies are the
+configured ones, not measured). SYSTEM_TIME carries time_unix_usec 0 (unknown: the vehicle runs on
+simulated time and never reads the wall clock).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..control.euler_model import euler_from_quaternion
+from ..estimation.state import VehicleState
+
+MSG_SYSTEM_TIME = 2
+MSG_GPS_RAW_INT = 24
+MSG_ATTITUDE_QUATERNION = 31
+MSG_SERVO_OUTPUT_RAW = 36
+MSG_NAV_CONTROLLER_OUTPUT = 62
+MSG_VFR_HUD = 74
+MSG_TIMESYNC = 111
+MSG_ALTITUDE = 141
+MSG_BATTERY_STATUS = 147
+
+DEFAULT_RATES_HZ = {MSG_VFR_HUD: 4.0, MSG_GPS_RAW_INT: 5.0, MSG_ATTITUDE_QUATERNION: 10.0,
+                    MSG_NAV_CONTROLLER_OUTPUT: 2.0, MSG_SERVO_OUTPUT_RAW: 5.0, MSG_BATTERY_STATUS: 1.0,
+                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2}
+
+_I32 = (-(2 ** 31), 2 ** 31 - 1)
+
+
+def _clamp(v: float, lo: int, hi: int) -> int:
+    return lo if v != v else max(lo, min(hi, int(round(v))))
+
+
+@dataclass
+class Outputs:
+    """What the controller did at the last step (the app fills it in): rotor commands u in 0..1 (the
+    wire's normalisation, omega = u * omega_max), collective thrust and its maximum [N], the desired
+    attitude [rad], the reference position (NED) and the battery (telemetry.battery.Battery)."""
+
+    u: tuple = (0.0, 0.0, 0.0, 0.0)
+    thrust_n: float = 0.0
+    thrust_max_n: float = 1.0
+    eta_d: tuple = (0.0, 0.0, 0.0)
+    ref_p: tuple | None = None
+    battery: object = None
+    valid: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+def _yaw(s: VehicleState) -> float:
+    w, x, y, z = s.q
+    return euler_from_quaternion(w, x, y, z)[2]
+
+
+def vfr_hud(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    if s is None:
+        return None
+    gs = math.hypot(s.v[0], s.v[1])
+    heading = int(round(math.degrees(_yaw(s)))) % 360
+    throttle = int(round(100.0 * min(1.0, max(0.0, out.thrust_n / out.thrust_max_n)))) if out.valid else 0
+    alt = home_lla[2] + (home_ned[2] - s.p[2])
+    return mav.vfr_hud_encode(gs, gs, heading, throttle, alt, -s.v[2])
+
+
+def gps_raw_int(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    from .gcs import ned_to_lla
+    if s is None:
+        return None
+    lat, lon, alt = ned_to_lla(home_lla, home_ned, s.p)
+    vel = math.hypot(s.v[0], s.v[1])
+    cog = int(round(math.degrees(math.atan2(s.v[1], s.v[0])) * 100.0)) % 36000 if vel > 0.05 else 65535
+    return mav.gps_raw_int_encode(int(round(now * 1e6)), 3, _clamp(lat * 1e7, *_I32), _clamp(lon * 1e7, *_I32),
+                                  _clamp(alt * 1000.0, *_I32), 50, 50, _clamp(vel * 100.0, 0, 65534), cog, 12)
+
+
+def attitude_quaternion(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    if s is None:
+        return None
+    w, x, y, z = s.q
+    return mav.attitude_quaternion_encode(int(now * 1000.0) & 0xFFFFFFFF, w, x, y, z, *s.omega,
+                                          [0.0, 0.0, 0.0, 0.0])
+
+
+def nav_controller_output(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    if s is None or not out.valid or out.ref_p is None:
+        return None
+    d = [r - p for r, p in zip(out.ref_p, s.p)]
+    bearing = int(round(math.degrees(math.atan2(d[1], d[0])))) if math.hypot(d[0], d[1]) > 1e-3 else 0
+    return mav.nav_controller_output_encode(
+        math.degrees(out.eta_d[0]), math.degrees(out.eta_d[1]), int(round(math.degrees(out.eta_d[2]))),
+        bearing, _clamp(math.hypot(d[0], d[1], d[2]), 0, 65535), s.p[2] - out.ref_p[2], 0.0,
+        0.0)
+
+
+def servo_output_raw(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    pwm = [_clamp(1000.0 + 1000.0 * u, 1000, 2000) for u in out.u] if out.valid else [0] * 4
+    return mav.servo_output_raw_encode(int(round(now * 1e6)) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0,
+                                       0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def battery_status(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    b = out.battery
+    if b is None:
+        return None
+    cells = [min(65534, int(round(b.voltage_v / b.cfg.cells * 1000.0)))] * b.cfg.cells + [65535] * (10 - b.cfg.cells)
+    remaining = int(round(100.0 * b.remaining))
+    return mav.battery_status_encode(0, 1, 1, 32767, cells, _clamp(b.current_a * 100.0, -1, 32767),
+                                     _clamp(b.used_mah, -1, 2 ** 31 - 1), _clamp(b.energy_j / 100.0, -1, 2 ** 31 - 1),
+                                     remaining, 0, 1 if remaining > 30 else (2 if remaining > 15 else 3),
+                                     [0, 0, 0, 0], 0, 0)
+
+
+def altitude(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
+    if s is None:
+        return None
+    rel = home_ned[2] - s.p[2]
+    amsl = home_lla[2] + rel
+    return mav.altitude_encode(int(round(now * 1e6)), amsl, amsl, -s.p[2], rel, float("nan"), max(0.0, rel))
+
+
+def system_time(mav, now: float, s, out, home_lla, home_ned):
+    return mav.system_time_encode(0, int(now * 1000.0) & 0xFFFFFFFF)
+
+
+def timesync(mav, now: float, s, out, home_lla, home_ned):
+    """A request (tc1 = 0) stamped with our time [ns], as PX4 sends them."""
+    return mav.timesync_encode(0, int(round(now * 1e9)))
+
+
+BUILDERS = {MSG_VFR_HUD: vfr_hud, MSG_GPS_RAW_INT: gps_raw_int, MSG_ATTITUDE_QUATERNION: attitude_quaternion,
+            MSG_NAV_CONTROLLER_OUTPUT: nav_controller_output, MSG_SERVO_OUTPUT_RAW: servo_output_raw,
+            MSG_BATTERY_STATUS: battery_status, MSG_ALTITUDE: altitude, MSG_SYSTEM_TIME: system_time,
+            MSG_TIMESYNC: timesync}

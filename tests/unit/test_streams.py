@@ -1,0 +1,87 @@
+"""The extra telemetry streams (link/streams.py) and the simulated battery, through GcsLink."""
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from quav_autopilot.estimation.state import VehicleState
+from quav_autopilot.link.gcs import GcsConfig, GcsLink
+from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
+from quav_autopilot.telemetry.battery import Battery, BatteryConfig
+
+HOME = (47.397742, 8.545594, 488.0)
+
+
+def link_with_state(p=(1.0, 2.0, -3.0), v=(0.3, 0.4, -0.5), yaw=0.5):
+    sup = Supervisor(SupervisorConfig(), lambda *a: None)
+    link = GcsLink(sup, config=GcsConfig(home_lla=HOME))
+    q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    link.update_state(VehicleState(t=1.0, p=p, v=v, q=q, omega=(0.01, 0.02, 0.03)))
+    return link
+
+
+def one(link, name, now=1.0):
+    msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+    return link._builders[msgid](now)
+
+
+def test_position_streams_agree_with_each_other():
+    link = link_with_state()
+    gpi, gps = one(link, "GLOBAL_POSITION_INT"), one(link, "GPS_RAW_INT")
+    assert (gps.lat, gps.lon, gps.alt) == (gpi.lat, gpi.lon, gpi.alt) and gps.fix_type == 3
+    assert gps.vel == 50 and gps.cog == round(math.degrees(math.atan2(0.4, 0.3)) * 100)
+    hud = one(link, "VFR_HUD")
+    assert hud.groundspeed == pytest.approx(0.5) and hud.climb == pytest.approx(0.5)
+    assert hud.alt == pytest.approx(HOME[2] + 3.0) and hud.heading == round(math.degrees(0.5))
+    alt = one(link, "ALTITUDE")
+    assert alt.altitude_relative == pytest.approx(3.0) and alt.altitude_amsl == pytest.approx(491.0)
+    aq = one(link, "ATTITUDE_QUATERNION")
+    assert (aq.q1, aq.q4) == pytest.approx((math.cos(0.25), math.sin(0.25)), rel=1e-6)
+    assert one(link, "SYSTEM_TIME", 2.5).time_boot_ms == 2500
+    ts = one(link, "TIMESYNC", 2.5)
+    assert ts.tc1 == 0 and ts.ts1 == 2_500_000_000
+
+
+def test_controller_streams_need_its_outputs():
+    link = link_with_state()
+    assert one(link, "NAV_CONTROLLER_OUTPUT") is None
+    assert [one(link, "SERVO_OUTPUT_RAW").servo1_raw] == [0]
+    link.update_outputs((0.25, 0.5, 0.0, 1.0), 6.0, 12.0, (0.1, -0.2, 0.5), (1.0, 5.0, -7.0))
+    s = one(link, "SERVO_OUTPUT_RAW")
+    assert (s.servo1_raw, s.servo2_raw, s.servo3_raw, s.servo4_raw) == (1250, 1500, 1000, 2000)
+    nav = one(link, "NAV_CONTROLLER_OUTPUT")
+    assert nav.wp_dist == 5 and nav.alt_error == pytest.approx(4.0)
+    assert nav.nav_roll == pytest.approx(math.degrees(0.1)) and nav.target_bearing == 90
+    assert one(link, "VFR_HUD").throttle == 50
+
+
+def test_battery_drains_with_rotor_power_and_reports_it():
+    c_q = 7.5e-7
+    hover = (250.0,) * 4                       # ~47 W of shaft power
+    b = Battery(BatteryConfig())
+    b.update(0.0, hover, c_q)
+    for k in range(1, 601):                    # 10 minutes in 1 s steps
+        b.update(float(k), hover, c_q)
+    power = 4 * c_q * 250.0 ** 3 / 0.7 + 2.0
+    assert b.voltage_v * b.current_a == pytest.approx(power, rel=1e-6)
+    assert b.used_mah == pytest.approx(b.current_a * 600 / 3.6, rel=0.02)
+    assert 0.8 < b.remaining < 0.9 and 14.0 < b.voltage_v < 16.8
+    assert b.energy_j == pytest.approx(power * 600, rel=1e-3)
+    link = link_with_state()
+    link.outputs.battery = b
+    st = one(link, "BATTERY_STATUS")
+    assert st.battery_remaining == round(100 * b.remaining) and st.voltages[0] == round(b.voltage_v / 4 * 1000)
+    assert st.voltages[4] == 65535 and st.current_consumed == round(b.used_mah)
+    sys_status = one(link, "SYS_STATUS")
+    assert sys_status.voltage_battery == round(b.voltage_v * 1000) and sys_status.battery_remaining == st.battery_remaining
+
+
+def test_every_stream_rate_is_settable():
+    link = link_with_state()
+    for name in ("VFR_HUD", "GPS_RAW_INT", "ATTITUDE_QUATERNION", "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW",
+                 "BATTERY_STATUS", "ALTITUDE", "SYSTEM_TIME", "TIMESYNC"):
+        assert link.set_interval(name, 100_000) and link.interval_us(name) == 100_000
+        assert link.set_interval(name, -1) and link.interval_us(name) is None
