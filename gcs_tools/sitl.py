@@ -52,6 +52,7 @@ class Ports:
     gcs_vehicle: int
     gcs_listen: int
     hil_autopilot: int = 0      # the autopilot's own HIL port (0: any free one)
+    tcp: int = 0                # the plant's TCP port (PX4 simulator protocol); 0: 4560 + instance
 
 
 def _ports(o: SitlOptions) -> Ports:
@@ -59,8 +60,8 @@ def _ports(o: SitlOptions) -> Ports:
     if o.ports is not None:
         return o.ports
     if o.free_ports:
-        return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"))
-    return Ports(14600 + n, 7447 + n, 18570 + n, 14540 + n)
+        return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"), tcp=free_port("tcp"))
+    return Ports(14600 + n, 7447 + n, 18570 + n, 14540 + n, tcp=4560 + n)
 
 
 def _bin(name: str) -> list[str]:
@@ -125,8 +126,8 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
         "--scenario", o.scenario, "--inertia", o.inertia, "--transport", o.transport,
         "--speed", str(o.speed if o.lockstep else max(o.speed, 1.0)), "--out", str(out / "plant.mcap"),
         "--instance", str(o.instance), "--timeout", "30"]
-    plant_argv += ["--port", str(ports.plant)] if o.transport == "udp" else \
-        ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"]
+    plant_argv += {"udp": ["--port", str(ports.plant)], "tcp": ["--port", str(ports.tcp)]}.get(
+        o.transport, ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"])
     plant_argv += [] if o.lockstep else ["--no-lockstep"]
     spin = o.spin_us if o.lockstep else 0.0
     plant_argv += ["--spin-us", str(spin)]
@@ -140,8 +141,8 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
         "--out", str(out / "autopilot.mcap"), "--silence-timeout", "30", "--hil-port", str(ports.hil_autopilot)]
     if not o.free_ports:
         ap_argv += ["--gcs-remote", "127.0.0.1:14550"]
-    ap_argv += ["--plant-port", str(ports.plant)] if o.transport == "udp" else \
-        ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"]
+    ap_argv += {"udp": ["--plant-port", str(ports.plant)], "tcp": ["--plant-port", str(ports.tcp)]}.get(
+        o.transport, ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"])
     ap_argv += [] if o.lockstep else ["--no-lockstep"]
     ap_argv += ["--spin-us", str(spin)]
     if o.log_rate is not None:

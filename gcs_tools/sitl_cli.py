@@ -92,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     off.set_defaults(func=cmd_offline)
     run = sub.add_parser("run", help="fly the paper mission with the plant and the autopilot as two MAVLink processes")
     run.add_argument("--scenario", default="S1", help="S1..S5, ground, or a scenario file (default S1)")
-    run.add_argument("--transport", default="udp", choices=("udp", "zenoh"))
+    run.add_argument("--transport", default="udp", choices=("udp", "zenoh", "tcp"),
+                     help="HIL link: udp (default), zenoh, or tcp (PX4's simulator protocol)")
     run.add_argument("--speed", type=float, help="pacing: 0 = as fast as possible (lockstep default), 1 = real time")
     run.add_argument("--no-lockstep", action="store_true", help="both processes on their own clocks (speed 1)")
     run.add_argument("--inertia", default="as-simulated", choices=("table", "as-simulated"))

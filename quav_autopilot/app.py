@@ -61,7 +61,7 @@ class Autopilot:
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
-        self.parser = FrameParser()
+        self.parser = FrameParser(stream=cfg.transport == "tcp")    # TCP is a byte stream
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None

@@ -22,8 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="autopilot TOML (default: the packaged autopilot.toml)")
     p.add_argument("--controller", help="controller TOML (default: the packaged controller.toml)")
     p.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, every port offset by N")
-    p.add_argument("--transport", choices=("udp", "zenoh"), help="HIL transport (default udp)")
-    p.add_argument("--plant-port", type=int, help="the plant's UDP port (default 14600 + N)")
+    p.add_argument("--transport", choices=("udp", "zenoh", "tcp"),
+                   help="HIL transport (default udp; tcp = PX4's simulator protocol, we connect)")
+    p.add_argument("--plant-port", type=int, help="the plant's UDP port (default 14600 + N; tcp: 4560 + N)")
     p.add_argument("--zenoh-endpoint", help="the plant's Zenoh endpoint (default tcp/127.0.0.1:7447 + N)")
     p.add_argument("--hil-port", type=int, default=0, help="our local UDP port on the HIL link (default: any free)")
     p.add_argument("--spin-us", type=float, default=0.0,
@@ -71,7 +72,7 @@ def _run(args) -> int:
     if args.transport:
         over["hil.transport"] = args.transport
     if args.plant_port is not None:
-        over["hil.plant_port"] = args.plant_port
+        over["hil.tcp_port" if args.transport == "tcp" else "hil.plant_port"] = args.plant_port
     if args.zenoh_endpoint:
         over["hil.zenoh_endpoint"] = args.zenoh_endpoint
     if args.gcs_port is not None:
@@ -89,7 +90,7 @@ def _run(args) -> int:
     data = load_toml(args.config) if args.config else None
     cfg = autopilot_config(data, args.config or "autopilot.toml", over, args.instance)
     if args.instance and args.plant_port is not None:
-        cfg = _replace(cfg, plant_port=args.plant_port)
+        cfg = _replace(cfg, **{"tcp_port" if cfg.transport == "tcp" else "plant_port": args.plant_port})
     if args.instance and args.gcs_port is not None:
         cfg = _replace(cfg, gcs_local_port=args.gcs_port)
     c_over = dict(load_profile(args.profile))
@@ -114,7 +115,7 @@ def _replace(cfg, **kw):
 def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0, spin_us: float = 0.0,
           params_file: str | None = None) -> int:
     """Open the links and the log, run the loop until stopped, write the summary."""
-    from quav_wire.transport import UdpLink, ZenohLink
+    from quav_wire.transport import TcpLink, UdpLink, ZenohLink
 
     from .app import Autopilot
     from .gcs_endpoint import GcsEndpoint
@@ -142,13 +143,15 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
         hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)
+    elif cfg.transport == "tcp":
+        hil = TcpLink((cfg.plant_host, cfg.tcp_port), listen=False, connect_timeout_s=cfg.silence_timeout_s)
     else:
         hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False, spin_s=spin_us * 1e-6)
     ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)
     stop = Stop()
     stop.install()
     print(f"quav-autopilot: sysid {cfg.sysid}, HIL {cfg.transport} "
-          f"{cfg.plant_port if cfg.transport == 'udp' else cfg.zenoh_endpoint}, GCS port {ep.port} -> "
+          f"{ {'udp': cfg.plant_port, 'tcp': cfg.tcp_port}.get(cfg.transport, cfg.zenoh_endpoint)}, GCS port {ep.port} -> "
           + ", ".join(f"{h}:{p}" for h, p in cfg.gcs_remotes)
           + ("" if cfg.lockstep else ", real time"), flush=True)
     try:

@@ -10,9 +10,10 @@ from quav_config import ConfigError, Field, apply_overrides, load_toml, parse
 SCHEMA = {
     "identity": {"sysid": Field("int", 1, lo=1, hi=255), "compid": Field("int", 1, lo=1, hi=255)},
     "hil": {
-        "transport": Field("str", "udp", choices=("udp", "zenoh")),
+        "transport": Field("str", "udp", choices=("udp", "zenoh", "tcp")),
         "plant_host": Field("str", "127.0.0.1"),
         "plant_port": Field("int", 14600, lo=1, hi=65535),
+        "tcp_port": Field("int", 4560, lo=1, hi=65535),
         "zenoh_endpoint": Field("str", "tcp/127.0.0.1:7447"),
         "lockstep": Field("bool", True),
         "state_source": Field("str", "odometry", choices=("odometry", "ground_truth")),
@@ -45,6 +46,7 @@ class AutopilotConfig:
     transport: str
     plant_host: str
     plant_port: int
+    tcp_port: int
     zenoh_endpoint: str
     lockstep: bool
     state_source: str
@@ -88,7 +90,7 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         endpoint = f"{head}:{int(port) + n}" if port.isdigit() else endpoint
     return AutopilotConfig(
         sysid=sysid, compid=c["identity"]["compid"], transport=c["hil"]["transport"],
-        plant_host=c["hil"]["plant_host"], plant_port=c["hil"]["plant_port"] + n, zenoh_endpoint=endpoint,
+        plant_host=c["hil"]["plant_host"], plant_port=c["hil"]["plant_port"] + n, tcp_port=c["hil"]["tcp_port"] + n, zenoh_endpoint=endpoint,
         lockstep=c["hil"]["lockstep"], state_source=c["hil"]["state_source"],
         silence_timeout_s=c["hil"]["silence_timeout_s"], position_smoothing=c["hil"]["position_smoothing"],
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,

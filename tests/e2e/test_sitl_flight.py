@@ -58,14 +58,17 @@ def check_clean_exit(s: dict, ports: Ports | None = None) -> None:
     assert s["autopilot_exit"] == 0 and s["plant_exit"] == 0
     if ports is not None:
         assert port_free(ports.plant) and port_free(ports.gcs_vehicle) and port_free(ports.gcs_listen)
+        if ports.tcp:
+            assert port_free(ports.tcp, socket.SOCK_STREAM)
 
 
 def explicit_ports() -> Ports:
-    return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"), free_port("udp"))
+    return Ports(free_port("udp"), free_port("tcp"), free_port("udp"), free_port("udp"), free_port("udp"),
+                 tcp=free_port("tcp"))
 
 
-@pytest.mark.parametrize("transport", ["udp", "zenoh"])
-@pytest.mark.parametrize("scenario", ["S1", "S5"])
+@pytest.mark.parametrize("scenario, transport", [("S1", "udp"), ("S1", "zenoh"), ("S5", "udp"), ("S5", "zenoh"),
+                                                 ("S1", "tcp")])     # tcp: PX4's simulator protocol
 def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport):
     ports = explicit_ports()
     status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(tmp_path), ports=ports,
