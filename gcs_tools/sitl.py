@@ -40,6 +40,7 @@ class SitlOptions:
     plant_args: list = field(default_factory=list)
     log_rate: float | None = 100.0           # Hz of the logs' full-state channels (the summary is full rate)
     mission_timeout_s: float | None = None   # vehicle seconds after the start (default: mission + 60 s)
+    mission: str | None = None               # a mission file or packaged name instead of the paper mission
     quiet: bool = False
     ports: "Ports | None" = None             # explicit ports (tests that talk to the processes themselves)
     during_flight: "object | None" = None    # f(VehicleConnection, {"plant": pid, "autopilot": pid}) as it flies
@@ -153,9 +154,12 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
 
     from quav_autopilot.guidance import paper_mission
     from .mission_files import mission_items
-    items = mission_items("ground" if sc.start == "ground" else "paper")
-    mission = paper_mission()
-    timeout = o.mission_timeout_s or (mission.duration + 60.0)
+    if o.mission is not None:
+        items = mission_items(o.mission)
+        timeout = o.mission_timeout_s or 600.0
+    else:
+        items = mission_items("ground" if sc.start == "ground" else "paper")
+        timeout = o.mission_timeout_s or (paper_mission().duration + 60.0)
 
     summary: dict = {"scenario": sc.name, "inertia": o.inertia, "transport": o.transport,
                      "lockstep": o.lockstep, "speed": o.speed,

@@ -64,7 +64,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                     inertia=args.inertia, out=args.out, instance=args.instance, free_ports=args.free_ports,
                     controller_set=_parse_set(args.set), profile=args.profile, spin_us=args.spin_us,
                     log_rate=args.log_rate if args.log_rate is not None else 100.0,
-                    quiet=args.json)
+                    mission=args.mission, quiet=args.json)
     status, summary = fly_sitl(o)
     if args.json:
         print(json.dumps(summary))
@@ -101,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--instance", type=int, default=0, help="vehicle instance (ports and sysid offset)")
     run.add_argument("--free-ports", action="store_true", help="use free loopback ports (for tests)")
     run.add_argument("--log-rate", type=float, help="Hz of the state/control log channels (default 100; the summary is always full rate)")
+    run.add_argument("--mission", metavar="FILE", help="fly this mission file (WPL, .json, .toml) instead of the paper's")
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     run.add_argument("--set", action="append", metavar="NAME=VALUE", help="controller setting")
     run.add_argument("--spin-us", type=float, default=300.0,

@@ -93,6 +93,11 @@ def _run(args) -> int:
         cfg = _replace(cfg, **{"tcp_port" if cfg.transport == "tcp" else "plant_port": args.plant_port})
     if args.instance and args.gcs_port is not None:
         cfg = _replace(cfg, gcs_local_port=args.gcs_port)
+    if args.instance and args.zenoh_endpoint:
+        cfg = _replace(cfg, zenoh_endpoint=args.zenoh_endpoint)
+    if args.instance and args.gcs_remote:       # ports given on the command line are taken as they are
+        from .config import _remotes
+        cfg = _replace(cfg, gcs_remotes=_remotes(args.gcs_remote, "--gcs-remote"))
     c_over = dict(load_profile(args.profile))
     for item in args.set:
         key, sep, raw = item.partition("=")
