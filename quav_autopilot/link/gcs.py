@@ -29,7 +29,8 @@ nor 0, are dropped and counted as `not_for_us`):
                                         mode (a p2 >= 65536 is taken as a packed custom_mode)
   NAV_LAND 21, NAV_RETURN_TO_LAUNCH 20  parameters ignored (land where the vehicle is)
   DO_SET_MISSION_CURRENT 224            p1 seq (-1 = keep); takes effect at the next mission start
-  REQUEST_MESSAGE 512                   p1 message id: AUTOPILOT_VERSION, HOME_POSITION and every stream
+  REQUEST_MESSAGE 512                   p1 message id: AUTOPILOT_VERSION, HOME_POSITION, GPS_GLOBAL_ORIGIN
+                                        and every stream
   SET_MESSAGE_INTERVAL 511              p1 message id, p2 interval [us], -1 disable, 0 default
   GET_MESSAGE_INTERVAL 510              -> MESSAGE_INTERVAL
   REQUEST_AUTOPILOT_CAPABILITIES 520    -> AUTOPILOT_VERSION
@@ -48,6 +49,7 @@ nor 0, are dropped and counted as `not_for_us`):
 * REQUEST_DATA_STREAM (the legacy stream request) -> DATA_STREAM with the group's current rate; rates
   are not changed by it, as on PX4 (SET_MESSAGE_INTERVAL sets them; MAVProxy asks for every group at
   4 Hz on connect, which would throttle the 50 Hz state streams);
+* PING requests (target 0/0) are answered to their sender, as PX4 does;
 * HEARTBEAT (GCS presence, `peers`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
   COMMAND_ACK, STATUSTEXT: accepted without reply; anything else is counted by type as unknown.
 
@@ -139,6 +141,7 @@ MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_GLOBAL_POSITION_INT = 33
 MSG_MISSION_CURRENT = 42
+MSG_GPS_GLOBAL_ORIGIN = 49
 MSG_AUTOPILOT_VERSION = 148
 MSG_HOME_POSITION = 242
 MSG_EXTENDED_SYS_STATE = 245
@@ -422,7 +425,8 @@ class GcsLink:
         for msgid in self._builders:
             self.set_interval(msgid, 0)
         self._one_shot: dict[int, Callable[[float], Any]] = {**self._builders,
-                                                              MSG_AUTOPILOT_VERSION: self._autopilot_version}
+                                                              MSG_AUTOPILOT_VERSION: self._autopilot_version,
+                                                              MSG_GPS_GLOBAL_ORIGIN: self._gps_global_origin}
         self._commands: dict[int, Callable[[Command, float, Peer], _Outcome]] = {
             MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
@@ -567,6 +571,11 @@ class GcsLink:
             return self._on_set_mode(msg, now, src)
         if name == "REQUEST_DATA_STREAM":
             return self._data_streams(msg)
+        if name == "PING":
+            self.silent += 1
+            if msg.target_system == 0 and msg.target_component == 0:    # a request: answer the sender
+                return [self._mav.ping_encode(msg.time_usec, msg.seq, src[0], src[1])]
+            return []
         if name in _SILENT_TYPES:
             self.silent += 1
             if name == "HEARTBEAT":
@@ -993,6 +1002,13 @@ class GcsLink:
         mode = MISSION_MODE_IN_MISSION if self.sup.mode == Mode.MISSION else MISSION_MODE_SUSPENDED
         return self._mav.mission_current_encode(self.sup.current_seq & 0xFFFF, n if n else UINT16_MAX,
                                                 state, mode)
+
+    def _gps_global_origin(self, now: float):
+        """The geodetic position of the local NED origin (MAVSDK's get_gps_global_origin)."""
+        lat, lon, alt = ned_to_lla(self.cfg.home_lla, self.sup.cfg.home, (0.0, 0.0, 0.0))
+        i32 = (-(2 ** 31), 2 ** 31 - 1)
+        return self._mav.gps_global_origin_encode(_clamp_int(lat * 1e7, *i32), _clamp_int(lon * 1e7, *i32),
+                                                  _clamp_int(alt * 1000.0, *i32), int(round(now * 1e6)))
 
     def _autopilot_version(self, now: float):
         major, minor, patch = self.cfg.sw_version

@@ -102,11 +102,11 @@ def test_quav_gcs_lists_gets_sets_saves_and_loads_parameters(sitl, tmp_path):
     assert "ISMC_ATT_K1_P\t175\n" in text and "EST_ORDER\t2\n" in text
     # a QGC-format file loads; a bad one is refused before any connection, naming the line
     qgc = tmp_path / "qgc.params"
-    qgc.write_text("1\t1\tISMC_ATT_K1_P\t190.0\t9\n1\t1\tSUP_TKO_ALT\t3.0\t9\n")
+    qgc.write_text("1\t1\tISMC_ATT_K1_P\t190.0\t9\n1\t1\tMIS_TAKEOFF_ALT\t3.0\t9\n")
     out = ok("load", str(qgc))
-    assert "ISMC_ATT_K1_P = 190" in out and "SUP_TKO_ALT = 3" in out
+    assert "ISMC_ATT_K1_P = 190" in out and "MIS_TAKEOFF_ALT = 3" in out
     bad = tmp_path / "bad.params"
-    bad.write_text("ISMC_ATT_K1_P 190\nSUP_TKO_ALT lots\n")
+    bad.write_text("ISMC_ATT_K1_P 190\nMIS_TAKEOFF_ALT lots\n")
     r = run("load", str(bad))
     assert r.returncode == 2 and f"{bad}:2" in r.stderr and "not a number" in r.stderr, r
     assert json.loads(ok("list", "--json"))["ISMC_ATT_K1_P"] == 190.0

@@ -85,3 +85,25 @@ def test_every_stream_rate_is_settable():
                  "BATTERY_STATUS", "ALTITUDE", "SYSTEM_TIME", "TIMESYNC"):
         assert link.set_interval(name, 100_000) and link.interval_us(name) == 100_000
         assert link.set_interval(name, -1) and link.interval_us(name) is None
+
+
+def test_gps_global_origin_on_request_and_ping_answers():
+    link = link_with_state()
+    g = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    vparse = mavlink.MAVLink(None)
+
+    def send(msg):
+        (m,) = vparse.parse_buffer(bytearray(msg.pack(g)))
+        return link.handle(m, 3.0)
+
+    out = send(g.command_long_encode(1, 1, 512, 0, 49, 0, 0, 0, 0, 0, 0))
+    origin = [m for m in out if m.get_type() == "GPS_GLOBAL_ORIGIN"]
+    assert [m.command for m in out if m.get_type() == "COMMAND_ACK"] == [512]
+    # home is at NED (0, 0, 0) here: the origin is home
+    assert len(origin) == 1 and (origin[0].latitude, origin[0].longitude, origin[0].altitude) == \
+        (round(HOME[0] * 1e7), round(HOME[1] * 1e7), round(HOME[2] * 1000))
+    (pong,) = send(g.ping_encode(123456, 7, 0, 0))
+    assert (pong.get_type(), pong.time_usec, pong.seq, pong.target_system, pong.target_component) == \
+        ("PING", 123456, 7, 255, 190)
+    assert send(g.ping_encode(123456, 7, 1, 1)) == []          # an answer to someone's ping: nothing
+    assert link.link_stats["unknown"] == 0
