@@ -372,28 +372,13 @@ def _param(v, args) -> None:
 
 
 def _read_param_file(path: str) -> dict[str, float]:
-    """NAME VALUE lines (MAVProxy `param save`, ours) or QGC's five columns; errors name file and line."""
+    """The vehicle's own parameter-file reader (MAVProxy, QGC or our format); errors name file and line."""
+    from quav_autopilot.params.store import ParamFileError, read_param_file
+
     try:
-        text = Path(path).read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path}: cannot read: {exc}") from None
-    out: dict[str, float] = {}
-    for n, line in enumerate(text.splitlines(), 1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        cols = line.replace(",", " ").split()
-        if len(cols) == 5 and cols[0].isdigit() and cols[1].isdigit():
-            cols = cols[2:4]
-        if len(cols) != 2:
-            raise UsageError(f"{path}:{n}: expected NAME VALUE, got {line!r}")
-        try:
-            value = float(cols[1])
-        except ValueError:
-            raise UsageError(f"{path}:{n}: {cols[0]}: not a number: {cols[1]!r}") from None
-        if value != value or value in (float("inf"), float("-inf")):
-            raise UsageError(f"{path}:{n}: {cols[0]}: not a finite number")
-        out[cols[0]] = value
+        out = {name: value for _, name, value in read_param_file(path)}
+    except ParamFileError as exc:
+        raise UsageError(str(exc)) from None
     if not out:
         raise UsageError(f"{path}: no parameters")
     return out

@@ -49,15 +49,18 @@ def plot_run(run: RunLog, out_dir: str | Path, title: str | None = None) -> list
         plt.close(fig)
         written.append(path)
 
-    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for i, (ax, lab) in enumerate(zip(axs, "xyz")):
-        ax.plot(t, sp["p"][m, i], "k--", lw=1, label="reference")
-        ax.plot(t, est["p"][m, i], lw=1, label="vehicle")
-        ax.set_ylabel(f"{lab} [m]")
-        ax.grid(alpha=0.3)
-    axs[0].legend(loc="best")
-    axs[-1].set_xlabel("mission time [s]")
-    save(fig, "positions")
+    def against(wanted, actual, labels, unit: str, wanted_name: str):
+        fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        for i, (ax, lab) in enumerate(zip(axs, labels)):
+            ax.plot(t, wanted[m, i], "k--", lw=1, label=wanted_name)
+            ax.plot(t, actual[m, i], lw=1, label="vehicle")
+            ax.set_ylabel(f"{lab} [{unit}]")
+            ax.grid(alpha=0.3)
+        axs[0].legend(loc="best")
+        axs[-1].set_xlabel("mission time [s]")
+        return fig
+
+    save(against(sp["p"], est["p"], "xyz", "m", "reference"), "positions")
 
     fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for i, lab in enumerate("xyz"):
@@ -72,15 +75,7 @@ def plot_run(run: RunLog, out_dir: str | Path, title: str | None = None) -> list
     axs[-1].set_xlabel("mission time [s]")
     save(fig, "errors")
 
-    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for i, (ax, lab) in enumerate(zip(axs, ("roll", "pitch", "yaw"))):
-        ax.plot(t, ctl["eta_d"][m, i], "k--", lw=1, label="desired")
-        ax.plot(t, est["eta"][m, i], lw=1, label="vehicle")
-        ax.set_ylabel(f"{lab} [rad]")
-        ax.grid(alpha=0.3)
-    axs[0].legend(loc="best")
-    axs[-1].set_xlabel("mission time [s]")
-    save(fig, "attitude")
+    save(against(ctl["eta_d"], est["eta"], ("roll", "pitch", "yaw"), "rad", "desired"), "attitude")
 
     fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     axs[0].plot(t, ctl["thrust"][m], lw=1)

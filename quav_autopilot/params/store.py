@@ -17,11 +17,40 @@ from quav_config import ConfigError
 
 from .definitions import ParamDef, load_definitions
 
-__all__ = ["ParamStore", "SetResult", "ParamFileError"]
+__all__ = ["ParamStore", "SetResult", "ParamFileError", "read_param_file"]
 
 
 class ParamFileError(ValueError):
     """A parameter file that cannot be used, with the file and line named."""
+
+
+def read_param_file(path: str | Path) -> list[tuple[int, str, float]]:
+    """(line number, NAME, value) of a parameter file: NAME VALUE lines (MAVProxy's `param save`, ours)
+    or QGC's five columns (sysid compid name value type); # starts a comment. Names are not checked
+    here; a line that is not NAME NUMBER raises ParamFileError naming the file and the line."""
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParamFileError(f"{path}: cannot read: {exc}") from None
+    out = []
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cols = line.replace(",", " ").split()
+        if len(cols) == 5 and cols[0].isdigit() and cols[1].isdigit():
+            cols = cols[2:4]
+        if len(cols) != 2:
+            raise ParamFileError(f"{path}:{n}: expected NAME VALUE, got {line!r}")
+        name, text_value = cols
+        try:
+            value = float(text_value)
+        except ValueError:
+            raise ParamFileError(f"{path}:{n}: {name}: not a number: {text_value!r}") from None
+        if not math.isfinite(value):
+            raise ParamFileError(f"{path}:{n}: {name}: not a finite number")
+        out.append((n, name, value))
+    return out
 
 
 @dataclass(frozen=True)
@@ -170,27 +199,10 @@ class ParamStore:
         """Set the parameters a file names, all or nothing: any unknown name, bad number or refused
         value raises ParamFileError (file and line named) and leaves every value unchanged. Returns
         the names whose values changed."""
-        try:
-            text = Path(path).read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ParamFileError(f"{path}: cannot read: {exc}") from None
         wanted: dict[str, tuple[float, int]] = {}
-        for n, line in enumerate(text.splitlines(), 1):
-            line = line.split("#", 1)[0].strip()
-            if not line:
-                continue
-            cols = line.replace(",", " ").split()
-            if len(cols) == 5 and cols[0].isdigit() and cols[1].isdigit():
-                cols = cols[2:4]             # QGC: sysid compid name value type
-            if len(cols) != 2:
-                raise ParamFileError(f"{path}:{n}: expected NAME VALUE, got {line!r}")
-            name, text_value = cols
+        for n, name, value in read_param_file(path):
             if name not in self.by_name:
                 raise ParamFileError(f"{path}:{n}: unknown parameter {name!r}")
-            try:
-                value = float(text_value)
-            except ValueError:
-                raise ParamFileError(f"{path}:{n}: {name}: not a number: {text_value!r}") from None
             wanted[name] = (value, n)
         trial = ParamStore.__new__(ParamStore)
         trial.__dict__.update(self.__dict__)
