@@ -121,12 +121,12 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("mission", help="upload, download, export or clear the mission")
     msub = m.add_subparsers(dest="mission_command", required=True, metavar="ACTION")
     up = msub.add_parser("upload", parents=[conn], help="upload a mission file or a packaged mission")
-    up.add_argument("file", metavar="FILE", help="QGC WPL (.txt, .waypoints), .json, .toml, or paper/ground")
+    up.add_argument("file", metavar="FILE", help="QGC WPL (.txt, .waypoints), .plan, .json, .toml, or paper/ground")
     dn = msub.add_parser("download", parents=[conn], help="download the vehicle's mission")
     dn.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     dn.add_argument("--format", choices=FORMATS, help="default: from -o's extension, else wpl")
-    ex = msub.add_parser("export", help="write a mission as QGC WPL 110 or JSON (offline)")
-    ex.add_argument("mission", metavar="NAME_OR_FILE", help="paper, ground, or a .toml/.json/WPL file")
+    ex = msub.add_parser("export", help="write or convert a mission: QGC WPL 110, JSON or QGC .plan (offline)")
+    ex.add_argument("mission", metavar="NAME_OR_FILE", help="paper, ground, or a .toml/.json/.plan/WPL file")
     ex.add_argument("--format", choices=FORMATS, help="default: from -o's extension, else wpl")
     ex.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     msub.add_parser("clear", parents=[conn], help="clear the vehicle's mission")
@@ -203,11 +203,11 @@ def _report(what: str, texts: list[str]) -> None:
 
 
 def cmd_export(args) -> int:
-    from .mission_files import export_mission, format_of
+    from .mission_files import export_mission, format_of, text_to_items
     fmt = args.format or (format_of(args.output) if args.output else "wpl")
     text = export_mission(args.mission, fmt, args.output)
     if args.output:
-        n = len(text.splitlines()) - 1 if fmt == "wpl" else len(json.loads(text))
+        n = len(text_to_items(text, fmt, args.output))
         _say(f"exported {args.mission} ({n} items) to {args.output} as {fmt}")
     else:
         sys.stdout.write(text)

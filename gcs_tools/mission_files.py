@@ -1,4 +1,5 @@
-"""Mission files for our wire items: QGC WPL 110 text (what MAVProxy's ``wp load`` reads) and JSON.
+"""Mission files for our wire items: QGC WPL 110 text (what MAVProxy's ``wp load`` reads), JSON, and
+QGroundControl's ``.plan`` (plan_files.py).
 
 QGC WPL 110: first line ``QGC WPL 110``, then one tab-separated line per item,
 ``seq current frame command p1 p2 p3 p4 x y z autocontinue``. Lines are written so that MAVProxy
@@ -66,7 +67,7 @@ WPL_HEADER = "QGC WPL 110"
 LOCATION_COMMANDS = frozenset({mi.MAV_CMD_NAV_WAYPOINT, mi.MAV_CMD_NAV_LOITER_TIME,
                                mi.MAV_CMD_NAV_LAND, mi.MAV_CMD_NAV_TAKEOFF})
 
-FORMATS = ("wpl", "json")
+FORMATS = ("wpl", "json", "plan")
 
 
 class MissionFileError(ConfigError):
@@ -444,8 +445,8 @@ def json_to_items(text: str, source: str = "") -> list[MissionItem]:
 # ---- files and the packaged missions ----------------------------------------------------------
 
 def format_of(path: str | Path) -> str:
-    """"json" for a .json file, else "wpl" (.txt, .waypoints, .wpl, ...)."""
-    return "json" if Path(path).suffix.lower() == ".json" else "wpl"
+    """"json" for a .json file, "plan" for a QGroundControl .plan, else "wpl" (.txt, .waypoints, ...)."""
+    return {".json": "json", ".plan": "plan"}.get(Path(path).suffix.lower(), "wpl")
 
 
 def items_to_text(items: Sequence[MissionItem], fmt: str, source: str = "") -> str:
@@ -453,6 +454,9 @@ def items_to_text(items: Sequence[MissionItem], fmt: str, source: str = "") -> s
         return items_to_wpl(items, source)
     if fmt == "json":
         return items_to_json(items, source)
+    if fmt == "plan":
+        from .plan_files import items_to_plan
+        return items_to_plan(items, source=source)
     raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
 
 
@@ -461,6 +465,9 @@ def text_to_items(text: str, fmt: str, source: str = "") -> list[MissionItem]:
         return wpl_to_items(text, source)
     if fmt == "json":
         return json_to_items(text, source)
+    if fmt == "plan":
+        from .plan_files import plan_to_items
+        return plan_to_items(text, source)
     raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
 
 

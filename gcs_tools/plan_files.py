@@ -1,0 +1,126 @@
+"""QGroundControl `.plan` files (JSON, fileType "Plan", mission version 2) for our wire items.
+
+Each item is a "SimpleItem" with its MAVLink `command`, `frame`, `autoContinue`, `doJumpId` (seq + 1)
+and seven `params`: param1-4, then x, y and z as MISSION_ITEM_INT defines them - degrees for global
+frames (wire / 1e7), metres for local ones (wire / 1e4), and the raw integers for MAV_FRAME_MISSION (our
+helix's axis code and micro-radians). NaN travels as null, as QGC writes it. The geofence and rally
+sections are written empty (the vehicle keeps none). `plannedHomePosition` is the vehicle's home.
+
+Reading refuses what the vehicle could not fly, naming the file, the item and the field: a
+ComplexItem (survey, corridor: QGC expands them itself only when it uploads), missing or mistyped
+keys, a params list that is not seven numbers-or-null, a fractional x/y where the wire needs an
+integer, and any item `check_item` refuses.
+"""
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from quav_autopilot.link import mission_items as mi
+from quav_autopilot.link.mission_encoding import check_item
+from quav_autopilot.link.mission_items import MissionItem, position_scale
+
+__all__ = ["items_to_plan", "plan_to_items", "DEFAULT_HOME"]
+
+DEFAULT_HOME = (47.397742, 8.545594, 488.0)      # the autopilot's default home (autopilot.toml)
+MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR = 12, 2
+
+
+def _error(source: str, field: str, text: str, item: int | None = None):
+    from .mission_files import MissionFileError
+    return MissionFileError(source, field, text, item=item)
+
+
+def _json_num(v: float) -> float | None:
+    return None if math.isnan(v) else float(v)
+
+
+def items_to_plan(items: Sequence[MissionItem], home_lla: Sequence[float] = DEFAULT_HOME,
+                  source: str = "", cruise_speed: float = 1.0) -> str:
+    from .mission_files import _item_error
+    out = []
+    for i, it in enumerate(items):
+        problem = check_item(it)
+        if problem is not None:
+            raise _item_error(source, i, problem)
+        scale = position_scale(it.frame)
+        x = it.x / scale if scale != 1.0 else int(it.x)
+        y = it.y / scale if scale != 1.0 else int(it.y)
+        out.append({"type": "SimpleItem", "command": int(it.command), "frame": int(it.frame),
+                    "autoContinue": bool(it.autocontinue), "doJumpId": i + 1,
+                    "params": [_json_num(p) for p in it.params] + [x, y, _json_num(it.z)]})
+    plan = {
+        "fileType": "Plan", "version": 1, "groundStation": "QUAV SITL gcs_tools",
+        "mission": {"version": 2, "firmwareType": MAV_AUTOPILOT_PX4, "vehicleType": MAV_TYPE_QUADROTOR,
+                    "cruiseSpeed": cruise_speed, "hoverSpeed": cruise_speed, "globalPlanAltitudeMode": 1,
+                    "plannedHomePosition": [float(v) for v in home_lla], "items": out},
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []},
+    }
+    return json.dumps(plan, indent=2, allow_nan=False) + "\n"
+
+
+def _number(v: Any, source: str, field: str, item: int) -> float:
+    if v is None:
+        return math.nan
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise _error(source, field, f"must be a finite number or null, got {v!r}", item)
+    return float(v)
+
+
+def _wire_xy(v: float, frame: int, source: str, field: str, item: int) -> int:
+    scale = position_scale(frame)
+    if math.isnan(v):
+        raise _error(source, field, "a position cannot be null", item)
+    scaled = v * scale
+    wire = round(scaled)
+    if scale == 1.0 and wire != scaled:
+        raise _error(source, field, f"must be an integer for frame {frame} (MAV_FRAME_MISSION), got {v!r}", item)
+    if not mi.INT32_MIN <= wire <= mi.INT32_MAX:
+        raise _error(source, field, f"{v!r} is out of the int32 range of the wire", item)
+    return wire
+
+
+def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
+    from .mission_files import _item_error
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise _error(source, f"line {exc.lineno}", f"not JSON: {exc.msg}") from None
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise _error(source, "fileType", 'not a QGroundControl plan (fileType must be "Plan")')
+    mission = doc.get("mission")
+    if not isinstance(mission, dict) or not isinstance(mission.get("items"), list):
+        raise _error(source, "mission.items", "missing or not a list")
+    items: list[MissionItem] = []
+    for i, raw in enumerate(mission["items"]):
+        where = f"mission.items[{i}]"
+        if not isinstance(raw, dict):
+            raise _error(source, where, "must be an object", i)
+        kind = raw.get("type")
+        if kind != "SimpleItem":
+            raise _error(source, f"{where}.type",
+                         f"{kind!r} items are not supported (only SimpleItem; QGC expands "
+                         "surveys and corridors only when it uploads)", i)
+        for key in ("command", "frame"):
+            if isinstance(raw.get(key), bool) or not isinstance(raw.get(key), int):
+                raise _error(source, f"{where}.{key}", f"must be an integer, got {raw.get(key)!r}", i)
+        params = raw.get("params")
+        if not isinstance(params, list) or len(params) != 7:
+            raise _error(source, f"{where}.params", f"must be a list of 7 numbers or null, got {params!r}", i)
+        p = [_number(v, source, f"{where}.params[{k}]", i) for k, v in enumerate(params)]
+        frame = raw["frame"]
+        auto = raw.get("autoContinue", True)
+        if not isinstance(auto, bool):
+            raise _error(source, f"{where}.autoContinue", f"must be true or false, got {auto!r}", i)
+        item = MissionItem(seq=i, frame=frame, command=raw["command"], autocontinue=int(auto),
+                           param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                           x=_wire_xy(p[4], frame, source, f"{where}.params[4]", i),
+                           y=_wire_xy(p[5], frame, source, f"{where}.params[5]", i), z=p[6])
+        problem = check_item(item)
+        if problem is not None:
+            raise _item_error(source, i, problem)
+        items.append(item)
+    return items
