@@ -174,9 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
     pv.add_argument("file", metavar="FILE")
     pd = psub.add_parser("load", parents=[conn], help="set every parameter FILE names (MAVProxy or QGC format)")
     pd.add_argument("file", metavar="FILE")
-    s = sub.add_parser("status", parents=[conn], help="print a status snapshot")
-    s.add_argument("--json", action="store_true", help="one JSON object")
-    s.add_argument("--once", action="store_true", help="one snapshot and exit (what status does for now)")
+    s = sub.add_parser("status", parents=[conn], help="status: a snapshot, or a live view with --watch")
+    s.add_argument("--json", action="store_true", help="one JSON object (per refresh with --watch)")
+    s.add_argument("--once", action="store_true", help="one snapshot and exit (the default)")
+    s.add_argument("--watch", action="store_true", help="refresh until Ctrl-C (or --count) on the vehicle's clock")
+    s.add_argument("--interval", type=_seconds, default=1.0, metavar="S", help="--watch: vehicle seconds between refreshes")
+    s.add_argument("--count", type=int, default=0, metavar="N", help="--watch: stop after N refreshes (0: never)")
     return p
 
 
@@ -319,12 +322,37 @@ def _run_online(args) -> int:
             _param(v, args)
         elif cmd == "status":
             d = c.snapshot(v, _timeout(args, "status"))
-            _say(json.dumps(d) if args.json else c.format_status(d))
+            if not args.watch:
+                _say(json.dumps(d) if args.json else c.format_status(d))
+            else:
+                _watch(v, args, d)
         else:  # pragma: no cover - argparse enforces the choices
             raise UsageError(f"unknown command {cmd!r}")
     finally:
         v.close()
     return EXIT_OK
+
+
+def _watch(v, args, first: dict) -> None:
+    """The live view: a snapshot every --interval of vehicle time; a terminal is redrawn in place,
+    anything else (a pipe, a file) gets one JSON line or one text block per refresh."""
+    from . import commands as c
+
+    tty = sys.stdout.isatty() and not args.json
+    d, n = first, 0
+    while True:
+        if args.json:
+            _say(json.dumps(d))
+        else:
+            text = c.format_status(d)
+            _say(("\x1b[H\x1b[2J" + text) if tty else text + "\n")
+        n += 1
+        if args.count and n >= args.count:
+            return
+        t_next = v.vehicle_time + args.interval
+        if not v.wait(lambda: v.vehicle_time >= t_next, args.interval + 30.0):
+            raise c.Refused("the vehicle's clock stopped")
+        d = c.status_dict(v)
 
 
 def _fmt(value) -> str:

@@ -325,8 +325,26 @@ def status_dict(v: VehicleConnection) -> dict:
     out["global"] = None if gp is None else {
         "lat_deg": gp.lat * 1e-7, "lon_deg": gp.lon * 1e-7, "alt_m": gp.alt * 1e-3,
         "relative_alt_m": gp.relative_alt * 1e-3}
+    dbg = v.debug
+    err, f, tau, prog = (dbg.get(k) for k in ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS"))
+    out["tracking"] = None if err is None else {
+        "position_error_m": [float(c) for c in err], "position_error_norm_m": math.sqrt(sum(c * c for c in err)),
+        "f_hat_n": None if f is None else [float(c) for c in f],
+        "tau_hat_nm": None if tau is None else [float(c) for c in tau]}
+    out["plan_progress"] = None if prog is None else {
+        "elapsed_s": round(float(prog[0]), 3), "duration_s": round(float(prog[1]), 3), "fraction": float(prog[2])}
+    b = v.latest.get("BATTERY_STATUS")
+    out["battery"] = None if b is None else {"remaining_pct": int(b.battery_remaining),
+                                             "current_a": b.current_battery / 100.0}
     out["texts"] = [{"t": round(t, 3), "severity": s, "text": x} for t, s, x in v.texts]
     return out
+
+
+def progress_bar(fraction: float, width: int = 30) -> str:
+    """[#########.........]  31 %"""
+    f = min(1.0, max(0.0, fraction))
+    n = int(round(f * width))
+    return "[" + "#" * n + "." * (width - n) + f"] {100 * f:3.0f} %"
 
 
 def describe_brief(v: VehicleConnection) -> str:
@@ -361,6 +379,21 @@ def format_status(d: dict) -> str:
     else:
         lines.append(f"mission    item {m['seq'] + 1} of {m['total']} (seq {m['seq']}), {m['state']}, "
                      f"{m['mode']}")
+        lines.append(f"           {progress_bar(min(m['seq'], m['total']) / m['total'])} of the items")
+    pp = d.get("plan_progress")
+    if pp is not None and pp["duration_s"] > 0:
+        lines.append(f"plan       {progress_bar(pp['fraction'])}  {pp['elapsed_s']:.1f} of {pp['duration_s']:.1f} s")
+    tr = d.get("tracking")
+    if tr is not None:
+        e = tr["position_error_m"]
+        lines.append(f"error      |e| {tr['position_error_norm_m']:.2e} m  (N {e[0]:+.2e} E {e[1]:+.2e} D {e[2]:+.2e})")
+        if tr["f_hat_n"] is not None:
+            f = tr["f_hat_n"]
+            lines.append(f"wrench     f_hat {f[0]:+.3f} {f[1]:+.3f} {f[2]:+.3f} N" + (
+                "" if tr["tau_hat_nm"] is None else "   tau_hat " + " ".join(f"{c:+.4f}" for c in tr["tau_hat_nm"]) + " N m"))
+    bat = d.get("battery")
+    if bat is not None:
+        lines.append(f"battery    {bat['remaining_pct']} %  {bat['current_a']:.1f} A")
     p, vel = d["position_ned_m"], d["velocity_ned_m_s"]
     if p is None:
         lines.append("position   unknown (no LOCAL_POSITION_NED)")

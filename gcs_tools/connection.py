@@ -58,6 +58,7 @@ class VehicleConnection:
         self.texts: list[tuple[float, int, str]] = []
         self.reached: list[int] = []
         self.acks: list = []
+        self.debug: dict[str, tuple[float, float, float]] = {}   # DEBUG_VECT by name (POS_ERR, F_HAT, ...)
         self._listeners: list[Callable] = []
         self._last_rx = time.monotonic()
         self.check: Callable[[], str | None] | None = None   # returns a reason to give up (e.g. a dead process)
@@ -121,6 +122,9 @@ class VehicleConnection:
             self.reached.append(m.seq)
         elif kind == "COMMAND_ACK":
             self.acks.append(m)
+        elif kind == "DEBUG_VECT":
+            name = m.name if isinstance(m.name, str) else m.name.decode("ascii", "replace")
+            self.debug[name.split("\x00", 1)[0]] = (m.x, m.y, m.z)
         for fn in self._listeners:
             fn(m)
 

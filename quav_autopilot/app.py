@@ -267,7 +267,8 @@ class Autopilot:
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)
             if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
-                self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p)
+                self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p,
+                                        c.outer.error, c.f_hat, c.tau_hat, self.supervisor.progress(now))
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)

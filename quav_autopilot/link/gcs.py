@@ -57,7 +57,8 @@ Outgoing telemetry (default rates, settable per message id by SET_MESSAGE_INTERV
 HEARTBEAT 1 Hz, SYS_STATUS 1 Hz, ATTITUDE 50 Hz, LOCAL_POSITION_NED 50 Hz, GLOBAL_POSITION_INT 10 Hz,
 EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, HOME_POSITION 0.5 Hz, and (streams.py) VFR_HUD 4 Hz,
 GPS_RAW_INT 5 Hz, ATTITUDE_QUATERNION 10 Hz, NAV_CONTROLLER_OUTPUT 2 Hz, SERVO_OUTPUT_RAW 5 Hz,
-BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz. Supervisor events go out as they
+BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz, DEBUG_VECT 20 Hz (POS_ERR, F_HAT,
+TAU_HAT, PROGRESS in turn). Supervisor events go out as they
 happen: texts as STATUSTEXT, reached items as MISSION_ITEM_REACHED, current-item, mission-state and plan
 changes as MISSION_CURRENT, mode and arming changes as an extra HEARTBEAT, landed-state changes as an extra
 EXTENDED_SYS_STATE. Streams run on fixed grids of integer microseconds (`RateGroup`), so they never drift.
@@ -600,11 +601,16 @@ class GcsLink:
             out.append(self._mav.data_stream_encode(sid, min(hz, UINT16_MAX), 1 if periods else 0))
         return out
 
-    def update_outputs(self, u, thrust_n: float, thrust_max_n: float, eta_d, ref_p) -> None:
-        """The controller's last outputs (the app sets them every step): SERVO_OUTPUT_RAW, VFR_HUD's
-        throttle and NAV_CONTROLLER_OUTPUT read them."""
+    def update_outputs(self, u, thrust_n: float, thrust_max_n: float, eta_d, ref_p, pos_err=None, f_hat=None,
+                       tau_hat=None, progress=None) -> None:
+        """The controller's last outputs (the app sets them at 250 Hz): SERVO_OUTPUT_RAW, VFR_HUD's
+        throttle, NAV_CONTROLLER_OUTPUT and the DEBUG_VECTs read them."""
         o = self.outputs
         o.u, o.thrust_n, o.thrust_max_n, o.eta_d, o.ref_p, o.valid = u, thrust_n, thrust_max_n, eta_d, ref_p, True
+        if pos_err is not None:
+            o.pos_err, o.f_hat, o.tau_hat = pos_err, f_hat, tau_hat
+        if progress is not None:
+            o.progress = progress
 
     def _track_loss(self, hdr: Peer, msg) -> None:
         if hdr[0] == 0:            # never packed (built in-process): no sequence number

@@ -24,10 +24,15 @@ MSG_VFR_HUD = 74
 MSG_TIMESYNC = 111
 MSG_ALTITUDE = 141
 MSG_BATTERY_STATUS = 147
+MSG_DEBUG_VECT = 250
 
 DEFAULT_RATES_HZ = {MSG_VFR_HUD: 4.0, MSG_GPS_RAW_INT: 5.0, MSG_ATTITUDE_QUATERNION: 10.0,
                     MSG_NAV_CONTROLLER_OUTPUT: 2.0, MSG_SERVO_OUTPUT_RAW: 5.0, MSG_BATTERY_STATUS: 1.0,
-                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2}
+                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2, MSG_DEBUG_VECT: 20.0}
+
+#: DEBUG_VECT names, sent in turn (each at a quarter of the stream's rate): the tracking error, the
+#: estimated external force and torque, and the plan's progress (elapsed s, duration s, fraction)
+DEBUG_VECTS = ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS")
 
 _I32 = (-(2 ** 31), 2 ** 31 - 1)
 
@@ -47,7 +52,12 @@ class Outputs:
     thrust_max_n: float = 1.0
     eta_d: tuple = (0.0, 0.0, 0.0)
     ref_p: tuple | None = None
+    pos_err: tuple = (0.0, 0.0, 0.0)
+    f_hat: tuple = (0.0, 0.0, 0.0)
+    tau_hat: tuple = (0.0, 0.0, 0.0)
+    progress: tuple = (0.0, 0.0, 0.0)      # elapsed [s], duration [s], fraction of the plan in force
     battery: object = None
+    debug_next: int = 0
     valid: bool = False
     extra: dict = field(default_factory=dict)
 
@@ -132,7 +142,18 @@ def timesync(mav, now: float, s, out, home_lla, home_ned):
     return mav.timesync_encode(0, int(round(now * 1e9)))
 
 
+def debug_vect(mav, now: float, s, out: Outputs, home_lla, home_ned):
+    """One of DEBUG_VECTS per call, in turn (ground tools read them by name: quav-gcs status)."""
+    if not out.valid:
+        return None
+    k = out.debug_next
+    out.debug_next = (k + 1) % len(DEBUG_VECTS)
+    name = DEBUG_VECTS[k]
+    v = {"POS_ERR": out.pos_err, "F_HAT": out.f_hat, "TAU_HAT": out.tau_hat, "PROGRESS": out.progress}[name]
+    return mav.debug_vect_encode(name.encode(), int(round(now * 1e6)), float(v[0]), float(v[1]), float(v[2]))
+
+
 BUILDERS = {MSG_VFR_HUD: vfr_hud, MSG_GPS_RAW_INT: gps_raw_int, MSG_ATTITUDE_QUATERNION: attitude_quaternion,
             MSG_NAV_CONTROLLER_OUTPUT: nav_controller_output, MSG_SERVO_OUTPUT_RAW: servo_output_raw,
             MSG_BATTERY_STATUS: battery_status, MSG_ALTITUDE: altitude, MSG_SYSTEM_TIME: system_time,
-            MSG_TIMESYNC: timesync}
+            MSG_TIMESYNC: timesync, MSG_DEBUG_VECT: debug_vect}

@@ -153,6 +153,14 @@ class Supervisor:
     def text(self, msg: str, severity: int = 6) -> None:
         self.events.append(Event("text", msg, severity))
 
+    def progress(self, t: float) -> tuple[float, float, float]:
+        """(elapsed [s], duration [s], fraction) of the plan in force at t; zeros without one."""
+        p = self._plan
+        if p is None or p.duration <= 0.0:
+            return (0.0, 0.0, 0.0)
+        e = min(max(0.0, t - self._plan_t0), p.duration)
+        return (e, p.duration, e / p.duration)
+
     @property
     def plan(self) -> Mission | None:
         """The manoeuvre in force (a mission, takeoff, landing, RTL or brake-and-hold), if any."""

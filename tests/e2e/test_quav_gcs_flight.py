@@ -27,7 +27,7 @@ def quav_gcs(port: int, *argv: str, timeout: float = 120.0) -> subprocess.Comple
 def test_quav_gcs_flies_a_short_mission_lands_and_disarms(sitl, tmp_path):
     mission = tmp_path / "short.json"
     mission.write_text(json.dumps([
-        {"command": "line", "delta": [0.5, 0.25, 0.0], "duration": 3.0, "hold": 0.5, "yaw": 0.0},
+        {"command": "line", "delta": [0.5, 0.25, 0.0], "duration": 20.0, "hold": 0.5, "yaw": 0.0},
         {"command": "hold", "time": 1.0}]))
     port = free_port("udp")
     vehicle = sitl(scenario="S1", speed=0.0, gcs_ports=[port])
@@ -52,6 +52,18 @@ def test_quav_gcs_flies_a_short_mission_lands_and_disarms(sitl, tmp_path):
     ok("start")
     d = status()
     assert d["mode"] == "mission" and d["armed"] and d["mission"]["state"] == "ACTIVE", d
+    # the live view, scriptable: one JSON line per refresh, on the vehicle's clock
+    lines = ok("status", "--watch", "--count", "3", "--interval", "0.5", "--json").splitlines()
+    snaps = [json.loads(x) for x in lines]
+    assert len(snaps) == 3
+    times = [x["vehicle_time_s"] for x in snaps]
+    assert all(b - a >= 0.5 for a, b in zip(times, times[1:])), times
+    fractions = [x["plan_progress"]["fraction"] for x in snaps]
+    assert all(0.0 < a < b <= 1.0 for a, b in zip(fractions, fractions[1:])), fractions
+    assert all(x["tracking"]["position_error_norm_m"] < 0.01 for x in snaps), snaps[-1]["tracking"]
+    assert snaps[-1]["tracking"]["f_hat_n"] is not None and snaps[-1]["battery"]["remaining_pct"] > 90
+    text = ok("status", "--watch", "--count", "1")
+    assert "plan       [" in text and "error      |e|" in text and "wrench     f_hat" in text, text
     r = quav_gcs(port, "disarm")
     assert r.returncode == 1 and "refusing to disarm in the air" in r.stderr, r
     assert ok("wait", "--for", "complete", "--timeout", "30").startswith("complete at vehicle time")
