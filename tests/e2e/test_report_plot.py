@@ -25,10 +25,17 @@ def run(name: str, module: str, *argv: str, timeout: float = 300.0) -> subproces
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory):
-    """S5 in lockstep over UDP with a full-rate log (so the report sees every control step)."""
+    """S5 (the paper's disturbance) in lockstep over UDP with a full-rate log, so the report sees every
+    control step; a three-item, 16 s mission (the paper's 150 s one takes ~10 s to read back at full rate)."""
     out = tmp_path_factory.mktemp("run")
+    mission = out / "three.json"
+    mission.write_text(json.dumps([
+        {"command": "line", "delta": [1.0, 0.5, -0.5], "duration": 6.0, "hold": 1.0, "yaw": 0.3},
+        {"command": "helix", "axis": "z", "advance": -0.5, "radius": 0.3, "angle": 6.283185307179586,
+         "duration": 6.0, "hold": 1.0, "yaw": None},
+        {"command": "hold", "time": 2.0}]))
     r = run("quav-sitl", "gcs_tools.sitl_cli", "run", "--scenario", "S5", "--free-ports", "--log-rate", "1000",
-            "--out", str(out), "--json")
+            "--mission", str(mission), "--out", str(out), "--json")
     assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-2000:])
     return out, json.loads((out / "summary.json").read_text())
 
@@ -48,14 +55,14 @@ def test_report_numbers_are_the_runs_summary(flown, tmp_path):
     assert whole["rotor_rad_s"]["min"] == pytest.approx(summary["rotor_rad_s"][0])
     assert whole["rotor_rad_s"]["max"] == pytest.approx(summary["rotor_rad_s"][1])
     assert whole["estimator"]["f_e_final"][2] == pytest.approx(summary["final"]["f_e"][2], rel=1e-6)
-    # the paper mission's three items, in order, covering the mission between them
+    # the mission's three items, in order, covering the mission between them
     segs = rep["segments"]
     assert [s["item"] for s in segs] == [0, 1, 2]
     assert sum(s["samples"] for s in segs) == whole["samples"]
     for key in ("peak_pos", "peak_att"):
         for axis in range(3):
             assert max(s[key][axis] for s in segs) == whole[key][axis]
-    # the other formats of the same report (formatted here: reading a full-rate log takes ~10 s)
+    # the other formats of the same report
     md = format_report(rep, "markdown")
     assert md.count("\n|") >= 12 and "| item 2" in md and "peak e_pos" in md
     assert "whole mission" in format_report(rep, "text")
