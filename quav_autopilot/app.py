@@ -18,6 +18,7 @@ from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
 from .control.config import ControllerConfig, controller_config
 from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
+from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
 from .params import ParamDef, ParamService, ParamStore
@@ -65,6 +66,8 @@ class Autopilot:
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
+        # "ground_truth_imu": HIL_SENSOR propagates, HIL_STATE_QUATERNION corrects (estimation/inertial.py)
+        self.inertial = InertialAided(g=ctrl_cfg.g) if cfg.state_source == "ground_truth_imu" else None
         self.control_group = RateGroup("control", ctrl_cfg.control_hz)
         self.state: VehicleState | None = None
         self.ref = None
@@ -108,20 +111,27 @@ class Autopilot:
         now_us and nothing else happens (control runs on the runner's clock via control_tick)."""
         sample_us = None
         state_rec = None
+        imu = None
         sysid = self.cfg.sysid
+        gt_source = self.cfg.state_source != "odometry"
         for frame in self.parser.feed(data):
             if frame.sysid != sysid:
                 self.wrong_sysid += 1          # the plant speaks with our sysid; anything else is dropped
                 continue
             mid = frame.msgid
             if mid == MSG_ID_HIL_SENSOR:
-                sample_us = decode(mid, frame.payload).time_usec
+                hs = decode(mid, frame.payload)
+                sample_us = hs.time_usec
+                if self.inertial is not None:
+                    imu = hs
             elif mid == MSG_ID_ODOMETRY and self.cfg.state_source == "odometry":
                 state_rec = decode(mid, frame.payload)
-            elif mid == MSG_ID_HIL_STATE_QUATERNION and self.cfg.state_source == "ground_truth":
+            elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
+        if self.inertial is not None:
+            return self._on_inertial(sample_us, imu, state_rec, now_us)
         if now_us is not None:
             self.new_state = False
             if state_rec is not None:
@@ -140,6 +150,34 @@ class Autopilot:
         t = self.clock.now
         if state_rec is not None:
             self._take_state(state_rec, t)
+        if self.control_group.due(self.clock.now_us):
+            self._control(t)
+        self._new_sample = True
+        return self.actuator_message(sample_us)
+
+    def _on_inertial(self, sample_us, imu, gt_rec, now_us):
+        """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
+        if sample_us is None:
+            return None
+        if now_us is None:
+            if not self.clock.set(sample_us):
+                self.backwards_samples += 1
+                return None
+            t = self.clock.now
+        else:
+            t = self.sync.local_us(sample_us, now_us) * 1e-6
+        self.sensor_samples += 1
+        if gt_rec is not None:
+            m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
+            if m is not None:
+                self.inertial.absolute(m)
+        s = self.inertial.imu(t, (imu.xacc, imu.yacc, imu.zacc), (imu.xgyro, imu.ygyro, imu.zgyro))
+        self.new_state = False
+        if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
+            self.state = s
+            self.new_state = True
+        if now_us is not None:
+            return None
         if self.control_group.due(self.clock.now_us):
             self._control(t)
         self._new_sample = True

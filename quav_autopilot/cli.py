@@ -33,7 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gcs-remote", action="append", metavar="HOST:PORT",
                    help="where telemetry goes (repeatable; default 127.0.0.1:14550 and 127.0.0.1:14540 + N)")
     p.add_argument("--no-lockstep", action="store_true", help="run on the host's clock instead of HIL time")
-    p.add_argument("--state-source", choices=("odometry", "ground_truth"))
+    p.add_argument("--state-source", choices=("odometry", "ground_truth", "ground_truth_imu"),
+                   help="odometry (mocap, default), ground_truth (HIL_STATE_QUATERNION), ground_truth_imu "
+                        "(that, aided by HIL_SENSOR: flies with the robust profile)")
     p.add_argument("--inertia", choices=("table", "as-simulated"), help="the controller's inertia set")
     p.add_argument("--profile", default="paper",
                    help="controller gain profile: paper (default), robust (free-running links) or a TOML file")

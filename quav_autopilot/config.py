@@ -16,7 +16,7 @@ SCHEMA = {
         "tcp_port": Field("int", 4560, lo=1, hi=65535),
         "zenoh_endpoint": Field("str", "tcp/127.0.0.1:7447"),
         "lockstep": Field("bool", True),
-        "state_source": Field("str", "odometry", choices=("odometry", "ground_truth")),
+        "state_source": Field("str", "odometry", choices=("odometry", "ground_truth", "ground_truth_imu")),
         "silence_timeout_s": Field("float", 10.0, lo=0.1, hi=3600.0),
         "position_smoothing": Field("float", 0.01, lo=1e-6, hi=1.0,
                                     doc="per-sample gain of the mocap position filter (1 = off)"),

@@ -20,6 +20,7 @@ CRCs, truncation, replays, non-finite ODOMETRY) and flies a clean twin alongside
 import math
 import os
 import random
+import sys
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -545,3 +546,31 @@ def test_a_parameter_set_in_flight_changes_the_next_control_step_and_is_logged(t
     assert {"kind": "armed", "value": True} in logged and {"kind": "mode", "value": "MISSION"} in logged
     assert any(m["kind"] == "text" and "param set refused" in m["value"] for m in logged)
     assert events[0]["name"] == "ISMC_ATT_K1_R" and events[0]["old"] == 220.0 and events[0]["new"] == 150.0
+
+
+def test_ground_truth_with_the_imu_flies_the_paper_mission(monkeypatch):
+    """PX4's simulator messages alone (HIL_SENSOR + HIL_STATE_QUATERNION, no ODOMETRY): the IMU-aided
+    ground-truth source ("ground_truth_imu") flies the whole paper mission with the robust gains. The
+    raw ground truth (1.1 cm, 1 cm/s, 200 Hz) would throw the vehicle off within seconds."""
+    import dataclasses
+    from quav_autopilot.control.config import load_profile
+
+    base_ap, base_ctrl = autopilot_config, controller_config
+    monkeypatch.setattr(sys.modules[__name__], "autopilot_config",
+                        lambda: dataclasses.replace(base_ap(), state_source="ground_truth_imu"))
+    monkeypatch.setattr(sys.modules[__name__], "controller_config",
+                        lambda overrides=None: base_ctrl(overrides={**(overrides or {}), **load_profile("robust")}))
+    sim = InProcessSitl("S1")
+    assert sim.ap.inertial is not None
+    sim.prepare(paper_items())
+    sim.start()
+    sup = sim.ap.supervisor
+    assert sim.run(PAPER.duration + 1.0, until=lambda: sup.mission_done)
+    s = sim.ap.mission_summary()
+    assert s["duration_s"] == pytest.approx(PAPER.duration, abs=0.01)
+    # measured: peaks 2.2 / 3.2 / 30 mm, 0.016 rad; RMS under 7 mm
+    assert max(s["peak"]["pos"]) < 0.05 and max(s["peak"]["att"]) < 0.05, s["peak"]
+    assert max(s["rms"]["pos"]) < 0.01
+    # and the estimate stayed within the ground truth's resolution of the truth
+    assert math.dist(sim.ap.state.p, sim.plant.position) < 0.01
+    assert sim.ap.held_commands == 0 and sim.ap.control_errors == 0
