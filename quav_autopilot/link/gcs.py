@@ -838,7 +838,8 @@ class GcsLink:
         if mission_type != mi.MAV_MISSION_TYPE_MISSION:
             return
         self.sup.set_plan(list(items))
-        self._mission_phase = MISSION_STATE_NOT_STARTED
+        if self.sup.flying_replaced_plan is None:     # a mission in flight keeps its phase (ACTIVE)
+            self._mission_phase = MISSION_STATE_NOT_STARTED
         self._current_dirty = True
 
     def _on_mission_set_current(self, seq: int) -> bool:
@@ -1003,7 +1004,8 @@ class GcsLink:
             int(round(now * 1e6)))
 
     def _mission_current(self, now: float):
-        n = len(self.mission.plan())
+        flown = self.sup.flying_replaced_plan
+        n = len(self.mission.plan()) if flown is None else flown
         state = self._mission_phase if n else MISSION_STATE_NO_MISSION
         mode = MISSION_MODE_IN_MISSION if self.sup.mode == Mode.MISSION else MISSION_MODE_SUSPENDED
         return self._mav.mission_current_encode(self.sup.current_seq & 0xFFFF, n if n else UINT16_MAX,

@@ -95,6 +95,7 @@ class Supervisor:
         self._rest_since: float | None = None
         self._last_state_t: float | None = None
         self._plan_replaced_in_flight = False   # current_seq counts the flown plan, not plan_items
+        self._flown_count = 0                   # items of the uploaded plan the mission in force flies
 
     # ------------------------------------------------------------------ state input
 
@@ -152,6 +153,14 @@ class Supervisor:
 
     def text(self, msg: str, severity: int = 6) -> None:
         self.events.append(Event("text", msg, severity))
+
+    @property
+    def flying_replaced_plan(self) -> int | None:
+        """While a mission flies a plan that an upload (or a clear) has since replaced: how many items
+        that flown plan has (MISSION_CURRENT reports it, not the new plan's); else None."""
+        if self._plan_replaced_in_flight and self.mode == Mode.MISSION and not self.mission_done:
+            return self._flown_count
+        return None
 
     def progress(self, t: float) -> tuple[float, float, float]:
         """(elapsed [s], duration [s], fraction) of the plan in force at t; zeros without one."""
@@ -248,6 +257,7 @@ class Supervisor:
             mission, seqs = PlanSequence([brake, mission]), [-1, *seqs]
         self.mission_done = False
         self._plan_replaced_in_flight = False
+        self._flown_count = len(self.plan_items)
         self._start_plan(t, mission, Mode.MISSION, seqs=seqs, lands=lands)
         self._set_current(first)
         return Result.ACCEPTED, "mission started"

@@ -726,3 +726,26 @@ def test_plan_replacement_resets_mission_state(armed):
     assert of_type(replies, "MISSION_ACK")[0].type == 0
     mc = of_type(replies, "MISSION_CURRENT")[-1]
     assert (mc.total, mc.mission_state) == (65535, gcs.MISSION_STATE_NO_MISSION)
+
+
+def test_a_plan_replaced_or_cleared_in_flight_reports_the_plan_still_flying(armed):
+    """An upload or a clear during a mission changes the stored plan, not the one in flight (the new
+    one flies at the next start): MISSION_CURRENT keeps describing the flight until it ends."""
+    rig = armed
+    rig.upload(PLAN)
+    assert ack_of(rig.command(gcs.MAV_CMD_MISSION_START, 0, 0)).result == ACCEPTED
+    fly(rig, rig.now, 1.0)
+    rig.upload(PLAN[:2])
+    mc = of_type(rig.tick(rig.now + 1.0), "MISSION_CURRENT")[-1]
+    assert (mc.total, mc.mission_state, mc.mission_mode) == (3, gcs.MISSION_STATE_ACTIVE, 1)
+    client = MissionClient(*GCS)
+    replies = [r for m in client.start_clear((1, 1), rig.now) for r in rig.send(m)]
+    assert of_type(replies, "MISSION_ACK")[0].type == 0 and rig.link.mission.plan() == ()
+    mc = of_type(replies, "MISSION_CURRENT")[-1]
+    assert (mc.total, mc.mission_state) == (3, gcs.MISSION_STATE_ACTIVE)
+    assert rig.sup.mode == Mode.MISSION and not rig.sup.mission_done
+    # once the flown plan ends, the stored (empty) one is what the vehicle reports
+    sent = fly(rig, rig.now, 30.0)
+    assert rig.sup.mission_done
+    last = of_type(sent, "MISSION_CURRENT")[-1]
+    assert last.total == 65535 and last.mission_state == gcs.MISSION_STATE_NO_MISSION
