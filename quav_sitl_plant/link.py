@@ -20,10 +20,9 @@ the source of *every* datagram (garbage included) and cannot send to a chosen ad
 from __future__ import annotations
 
 import select
-import socket
 import time
 
-from quav_wire.transport import LinkStats, TcpLink, ZenohLink, check_loopback, check_zenoh_endpoint
+from quav_wire.transport import LinkStats, TcpLink, ZenohLink, check_loopback, check_zenoh_endpoint, udp_socket
 
 __all__ = ["UDP_BASE_PORT", "ZENOH_BASE_PORT", "TCP_BASE_PORT", "PlantUdp", "PlantZenoh", "PlantTcp",
            "open_link", "default_port", "default_zenoh_endpoint"]
@@ -51,18 +50,7 @@ class PlantUdp:
         host = check_loopback(host)
         self.stats = LinkStats()
         self.source = None
-        sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            for opt in (socket.SO_RCVBUF, socket.SO_SNDBUF):
-                try:
-                    sock.setsockopt(socket.SOL_SOCKET, opt, buffer_bytes)
-                except OSError:
-                    pass
-            sock.bind((host, port))
-            sock.setblocking(False)
-        except BaseException:
-            sock.close()
-            raise
+        sock = udp_socket(host, port, buffer_bytes)
         self._sock = sock
         self._recvfrom = sock.recvfrom
         self._sendto = sock.sendto

@@ -126,6 +126,24 @@ def _wait_writable(sock: socket.socket) -> bool:
 # --------------------------------------------------------------------------------------------
 
 
+def udp_socket(host: str, port: int, buffer_bytes: int) -> socket.socket:
+    """A non-blocking UDP socket bound to (host, port), its buffers asked for `buffer_bytes` (the kernel
+    caps them at net.core.[rw]mem_max; a refusal is not an error)."""
+    sock = socket.socket(_family(host), socket.SOCK_DGRAM)
+    try:
+        for opt in (socket.SO_RCVBUF, socket.SO_SNDBUF):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, opt, buffer_bytes)
+            except OSError:
+                pass
+        sock.bind((host, port))
+        sock.setblocking(False)
+    except BaseException:
+        sock.close()
+        raise
+    return sock
+
+
 class UdpLink(_Link):
     """A UDP socket bound to a loopback `local` address.
 
@@ -145,18 +163,7 @@ class UdpLink(_Link):
         lhost, lport = _addr(local, "local")
         self.remote = None if remote is None else _addr(remote, "remote")
         self.stats = LinkStats()
-        sock = socket.socket(_family(lhost), socket.SOCK_DGRAM)
-        try:
-            for opt in (socket.SO_RCVBUF, socket.SO_SNDBUF):
-                try:
-                    sock.setsockopt(socket.SOL_SOCKET, opt, buffer_bytes)
-                except OSError:
-                    pass
-            sock.bind((lhost, lport))
-            sock.setblocking(False)
-        except BaseException:
-            sock.close()
-            raise
+        sock = udp_socket(lhost, lport, buffer_bytes)
         self._sock = sock
         self._peer = self.remote
         self._reply_to_source = remote is None
