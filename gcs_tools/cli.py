@@ -86,6 +86,16 @@ def _item_index(text: str) -> int:
     return v
 
 
+def _instance(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"instance must be a whole number, got {text!r}") from None
+    if not 0 <= v <= 254:
+        raise argparse.ArgumentTypeError(f"instance must be 0..254, got {v}")
+    return v
+
+
 def _sysid(text: str) -> int:
     try:
         v = int(text)
@@ -106,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="UDP address the vehicle sends telemetry to (default 127.0.0.1:14550)")
     conn.add_argument("--sysid", type=_sysid, default=argparse.SUPPRESS,
                       help="target system id (default 1)")
+    conn.add_argument("--instance", type=_instance, default=argparse.SUPPRESS, metavar="N",
+                      help="the vehicle started with --instance N: system id N+1 (every vehicle sends to 14550)")
     conn.add_argument("--timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
                       help="bound in VEHICLE seconds (default: 5 commands, 30 mission transfers, "
                            "3 status, 600 wait)")
@@ -184,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _defaults(args: argparse.Namespace) -> argparse.Namespace:
+    if hasattr(args, "instance"):
+        if hasattr(args, "sysid") and args.sysid != args.instance + 1:
+            raise UsageError(f"--instance {args.instance} is system id {args.instance + 1}, not --sysid {args.sysid}")
+        args.sysid = args.instance + 1
     for key, value in (("listen", ("127.0.0.1", 14550)), ("sysid", 1), ("timeout", None),
                        ("connect_timeout", 10.0)):
         if not hasattr(args, key):
@@ -417,7 +433,11 @@ def main(argv: list[str] | None = None) -> int:
     from .connection import LinkLost
 
     parser = build_parser()
-    args = _defaults(parser.parse_args(argv))     # usage errors exit 2 here
+    args = parser.parse_args(argv)                # usage errors exit 2 here
+    try:
+        args = _defaults(args)
+    except UsageError as exc:
+        parser.error(str(exc))
     try:
         if args.command == "mission" and args.mission_command == "export":
             return cmd_export(args)

@@ -3,7 +3,10 @@ Zenoh keys), so two plant/autopilot pairs fly at once without hearing each other
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -26,6 +29,19 @@ def test_two_instances_fly_at_once_without_interfering(tmp_path):
     p41, p42 = _ports(opts[41]), _ports(opts[42])
     assert len({p41.plant, p41.gcs_vehicle, p41.gcs_listen, p42.plant, p42.gcs_vehicle, p42.gcs_listen}) == 6
     results: dict[int, tuple] = {}
+    seen: dict[int, dict] = {}
+
+    def status_of(n: int):
+        """quav-gcs on the shared GCS port 14550 (every vehicle sends there), picking vehicle N by --instance."""
+        def during(v, pids):
+            exe = Path(sys.executable).with_name("quav-gcs")
+            r = subprocess.run([str(exe), "status", "--instance", str(n), "--json", "--connect-timeout", "20"],
+                               capture_output=True, text=True, timeout=60)
+            assert r.returncode == 0, r.stderr
+            seen[n] = json.loads(r.stdout)
+        return during
+
+    opts[42].during_flight = status_of(42)
 
     def one(n: int) -> None:
         results[n] = fly(opts[n])
@@ -45,6 +61,7 @@ def test_two_instances_fly_at_once_without_interfering(tmp_path):
         assert s["plant_stats"]["dropped"]["wrong_sysid"] == 0
         assert s["sim_s"] == pytest.approx(8.0, abs=0.1)
         assert s["autopilot_stats"]["gcs"]["sent_types"]["MISSION_ITEM_REACHED"] == 2
+    assert seen[42]["sysid"] == 43 and seen[42]["armed"] and seen[42]["mode"] in ("mission", "hold"), seen
     # the same flight for both (to the micrometre: the start instant follows the GCS's wall-clock
     # command, so the hold before it lasts a little more or less in each run)
     (_, a), (_, b) = results[41], results[42]

@@ -376,3 +376,14 @@ def test_upload_of_a_line_that_keeps_its_yaw(tmp_path, capsys, vehicle):
     assert mf.read_mission_file(f)[0].param3 != mf.read_mission_file(f)[0].param3     # NaN on the wire
     code, _, err = gcs(capsys, vehicle, "mission", "upload", str(f))
     assert code == 0, err
+
+
+def test_instance_selects_its_system_id(capsys):
+    from gcs_tools.cli import _defaults, build_parser
+    args = _defaults(build_parser().parse_args(["status", "--instance", "41"]))
+    assert args.sysid == 42
+    args = _defaults(build_parser().parse_args(["--instance", "0", "status", "--sysid", "1"]))
+    assert args.sysid == 1
+    with pytest.raises(SystemExit) as e:
+        cli.main(["status", "--instance", "3", "--sysid", "2"])
+    assert e.value.code == 2 and "--instance 3 is system id 4" in capsys.readouterr().err
