@@ -287,6 +287,10 @@ def snapshot(v: VehicleConnection, timeout_s: float) -> dict:
             end = time.monotonic() + min(timeout_s, 1.5)
             while time.monotonic() < end and not all(k in got for k in STATUS_MESSAGES):
                 v.pump(0.05)
+        # a flying vehicle streams its tracking error and wrench estimate (DEBUG_VECT, 5 Hz): wait for them
+        hb = v.heartbeat
+        if v.vehicle_time > 0.0 and hb is not None and hb.base_mode & 128 and "POS_ERR" not in v.debug:
+            v.wait(lambda: "POS_ERR" in v.debug, min(timeout_s, 0.5))
     finally:
         v._listeners.remove(seen)
     return status_dict(v)

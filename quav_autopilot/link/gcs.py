@@ -57,8 +57,8 @@ Outgoing telemetry (default rates, settable per message id by SET_MESSAGE_INTERV
 HEARTBEAT 1 Hz, SYS_STATUS 1 Hz, ATTITUDE 50 Hz, LOCAL_POSITION_NED 50 Hz, GLOBAL_POSITION_INT 10 Hz,
 EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, HOME_POSITION 0.5 Hz, and (streams.py) VFR_HUD 4 Hz,
 GPS_RAW_INT 5 Hz, ATTITUDE_QUATERNION 10 Hz, NAV_CONTROLLER_OUTPUT 2 Hz, SERVO_OUTPUT_RAW 5 Hz,
-BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz, DEBUG_VECT 20 Hz (POS_ERR, F_HAT,
-TAU_HAT, PROGRESS in turn). Supervisor events go out as they
+BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz, DEBUG_VECT 5 Hz (POS_ERR, F_HAT,
+TAU_HAT, PROGRESS together). Supervisor events go out as they
 happen: texts as STATUSTEXT, reached items as MISSION_ITEM_REACHED, current-item, mission-state and plan
 changes as MISSION_CURRENT, mode and arming changes as an extra HEARTBEAT, landed-state changes as an extra
 EXTENDED_SYS_STATE. Streams run on fixed grids of integer microseconds (`RateGroup`), so they never drift.
@@ -798,7 +798,7 @@ class GcsLink:
         msg = build(now)
         if msg is None:                # e.g. attitude before the first state estimate
             return MAV_RESULT_TEMPORARILY_REJECTED, "", []
-        return MAV_RESULT_ACCEPTED, "", [msg]
+        return MAV_RESULT_ACCEPTED, "", msg if isinstance(msg, list) else [msg]
 
     def _cmd_capabilities(self, cmd: Command, now: float, src: Peer) -> _Outcome:
         return MAV_RESULT_ACCEPTED, "", [self._autopilot_version(now)]
@@ -861,7 +861,9 @@ class GcsLink:
             if group is None or not group.due(now_us) or msgid in sent_now:
                 continue
             msg = self._builders[msgid](now)
-            if msg is not None:
+            if isinstance(msg, list):          # a group sent together (the DEBUG_VECTs)
+                out.extend(msg)
+            elif msg is not None:
                 out.append(msg)
         return self._sending(out)
 

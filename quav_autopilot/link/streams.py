@@ -28,10 +28,10 @@ MSG_DEBUG_VECT = 250
 
 DEFAULT_RATES_HZ = {MSG_VFR_HUD: 4.0, MSG_GPS_RAW_INT: 5.0, MSG_ATTITUDE_QUATERNION: 10.0,
                     MSG_NAV_CONTROLLER_OUTPUT: 2.0, MSG_SERVO_OUTPUT_RAW: 5.0, MSG_BATTERY_STATUS: 1.0,
-                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2, MSG_DEBUG_VECT: 20.0}
+                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2, MSG_DEBUG_VECT: 5.0}
 
-#: DEBUG_VECT names, sent in turn (each at a quarter of the stream's rate): the tracking error, the
-#: estimated external force and torque, and the plan's progress (elapsed s, duration s, fraction)
+#: DEBUG_VECT names, sent together at the stream's rate: the tracking error, the estimated external
+#: force and torque, and the plan's progress (elapsed s, duration s, fraction)
 DEBUG_VECTS = ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS")
 
 _I32 = (-(2 ** 31), 2 ** 31 - 1)
@@ -57,7 +57,6 @@ class Outputs:
     tau_hat: tuple = (0.0, 0.0, 0.0)
     progress: tuple = (0.0, 0.0, 0.0)      # elapsed [s], duration [s], fraction of the plan in force
     battery: object = None
-    debug_next: int = 0
     valid: bool = False
     extra: dict = field(default_factory=dict)
 
@@ -143,14 +142,12 @@ def timesync(mav, now: float, s, out, home_lla, home_ned):
 
 
 def debug_vect(mav, now: float, s, out: Outputs, home_lla, home_ned):
-    """One of DEBUG_VECTS per call, in turn (ground tools read them by name: quav-gcs status)."""
+    """The DEBUG_VECTS, together (a list: ground tools read them by name, e.g. quav-gcs status)."""
     if not out.valid:
         return None
-    k = out.debug_next
-    out.debug_next = (k + 1) % len(DEBUG_VECTS)
-    name = DEBUG_VECTS[k]
-    v = {"POS_ERR": out.pos_err, "F_HAT": out.f_hat, "TAU_HAT": out.tau_hat, "PROGRESS": out.progress}[name]
-    return mav.debug_vect_encode(name.encode(), int(round(now * 1e6)), float(v[0]), float(v[1]), float(v[2]))
+    t_us = int(round(now * 1e6))
+    values = {"POS_ERR": out.pos_err, "F_HAT": out.f_hat, "TAU_HAT": out.tau_hat, "PROGRESS": out.progress}
+    return [mav.debug_vect_encode(name.encode(), t_us, *(float(c) for c in values[name])) for name in DEBUG_VECTS]
 
 
 BUILDERS = {MSG_VFR_HUD: vfr_hud, MSG_GPS_RAW_INT: gps_raw_int, MSG_ATTITUDE_QUATERNION: attitude_quaternion,
