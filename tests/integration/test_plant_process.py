@@ -345,14 +345,32 @@ def test_port_in_use_is_a_clear_error(tmp_path):
     assert f"127.0.0.1:{port}" in err and "in use" in err
 
 
+def _log_content(path) -> tuple[list, dict]:
+    """Every message (topic, log time, payload) and the metadata, minus where the run listened (its
+    own port, so two runs need no shared port) - the rest must repeat to the byte."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        msgs = [(ch.topic, m.log_time, m.sequence, bytes(m.data))
+                for _, ch, m in reader.iter_messages(log_time_order=False)]
+    with open(path, "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    for key in ("port", "command_line"):
+        assert key in meta["plant"]
+        del meta["plant"][key]
+    return msgs, meta
+
+
 def test_lockstep_log_is_reproducible(tmp_path):
-    """Same configuration and seed, lockstep: the same plant.mcap, byte for byte (noise on)."""
-    port = free_port("udp")
+    """Same configuration and seed, lockstep: the same plant.mcap, message for message and byte for byte
+    (noise on); only the port each run listened on differs."""
     cfg = tmp_path / "sensors.toml"
     cfg.write_text("[imu]\naccel_noise = 0.05\ngyro_noise = 0.01\n[gps]\npos_noise_m = 0.5\n")
-    out = tmp_path / "plant.mcap"
     logs = []
-    for _ in range(2):
+    for k in range(2):
+        port = free_port("udp")
+        out = tmp_path / f"plant{k}.mcap"
         with plant_process("--port", str(port), "--speed", "0", "--duration", "0.3", "--seed", "9",
                            "--config", str(cfg), "--out", str(out), "--scenario", "S4") as proc:
             sock, send, recv = udp_pair(port)
@@ -362,6 +380,7 @@ def test_lockstep_log_is_reproducible(tmp_path):
                 ap.run(300)
             code, stats, err = finish(proc)
         assert code == 0, err
-        logs.append(out.read_bytes())
-        out.unlink()
-    assert logs[0] == logs[1]
+        logs.append(_log_content(out))
+    (msgs0, meta0), (msgs1, meta1) = logs
+    assert len(msgs0) > 300 and msgs0 == msgs1
+    assert meta0 == meta1
