@@ -159,6 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--resume", action="store_true", help="from the vehicle's current item")
     sub.add_parser("land", parents=[conn], help="land where the vehicle is")
     sub.add_parser("rtl", parents=[conn], help="return to launch and land")
+    cb = sub.add_parser("calibrate", parents=[conn],
+                        help="calibrate the IMU on the still vehicle (a long command: progress, then the result)")
+    cb.add_argument("sensor", choices=("gyro", "accel", "cancel"),
+                    help="gyro, accel (simple: still and level), or cancel the running calibration")
     w = sub.add_parser("wait", parents=[conn], help="wait (vehicle time) for a condition")
     w.add_argument("--for", dest="condition", choices=WAIT_CONDITIONS, default="complete",
                    help="complete (mission), disarmed, landed (on the ground), hold (default complete)")
@@ -320,6 +324,11 @@ def _run_online(args) -> int:
                     c.disarm(v, args.force, _timeout(args, "command")))
         elif cmd == "mode":
             _report(f"mode {modes.name(mode)}", c.set_mode(v, mode, _timeout(args, "command")))
+        elif cmd == "calibrate":
+            def progress(pct: int) -> None:
+                _say(f"{args.sensor} calibration: {pct}%")
+            done = {"cancel": "calibration cancelled"}.get(args.sensor, f"{args.sensor} calibrated")
+            _report(done, c.calibrate(v, args.sensor, _timeout(args, "command"), progress))
         elif cmd == "takeoff":
             _report("taking off" + (f" to {args.altitude:g} m" if args.altitude else ""),
                     c.takeoff(v, args.altitude, _timeout(args, "command")))

@@ -43,6 +43,7 @@ MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_PREFLIGHT_CALIBRATION = 241
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 FORCE_MAGIC = 21196
@@ -113,13 +114,18 @@ def _texts_since(v: VehicleConnection, before: int) -> list[str]:
     return [t for _, _, t in v.texts[before:]]
 
 
-def command(v: VehicleConnection, cmd: int, params, what: str, timeout_s: float) -> list[str]:
+def command(v: VehicleConnection, cmd: int, params, what: str, timeout_s: float,
+            on_progress: Callable[[int], None] | None = None) -> list[str]:
     """COMMAND_LONG with retransmissions within timeout_s vehicle seconds; returns the STATUSTEXTs
-    that came with the answer; raises Refused (with the vehicle's reason) unless ACCEPTED."""
+    that came with the answer; raises Refused (with the vehicle's reason) unless ACCEPTED. A
+    long-running command's IN_PROGRESS reports go to on_progress(percent) while its result is awaited."""
     before = len(v.texts)
     try:
-        result = v.command(cmd, params, timeout_s=timeout_s / 4.0, retries=3)
-    except CommandFailed:
+        result = v.command(cmd, params, timeout_s=timeout_s / 4.0, retries=3, on_progress=on_progress)
+    except CommandFailed as exc:
+        if exc.result is None and "progress" in str(exc):
+            raise Refused(f"{what}: the vehicle stopped reporting progress for {timeout_s:g} s "
+                          f"(vehicle time)") from None
         raise Refused(f"{what}: no COMMAND_ACK from the vehicle within {timeout_s:g} s "
                       f"(vehicle time)") from None
     if result != 0:
@@ -181,6 +187,21 @@ def land(v: VehicleConnection, timeout_s: float) -> list[str]:
 
 def rtl(v: VehicleConnection, timeout_s: float) -> list[str]:
     return command(v, MAV_CMD_NAV_RETURN_TO_LAUNCH, (), "return to launch", timeout_s)
+
+
+#: MAV_CMD_PREFLIGHT_CALIBRATION parameters per `calibrate` kind (all zero cancels the running one)
+CALIBRATIONS = {"gyro": (1.0,), "accel": (0.0, 0.0, 0.0, 0.0, 4.0), "cancel": ()}
+
+
+def calibrate(v: VehicleConnection, kind: str, timeout_s: float,
+              on_progress: Callable[[int], None] | None = None) -> list[str]:
+    """Calibrate the gyro or (simple: still and level) the accelerometer, or cancel the calibration
+    running; waits through the progress reports for the result. Returns the vehicle's texts."""
+    if kind not in CALIBRATIONS:
+        raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {kind!r}")
+    what = "cancel calibration" if kind == "cancel" else f"{kind} calibration"
+    texts = command(v, MAV_CMD_PREFLIGHT_CALIBRATION, CALIBRATIONS[kind], what, timeout_s, on_progress)
+    return [t for t in texts if not t.startswith("[cal] progress")]
 
 
 # ---------------------------------------------------------------------------------------- missions

@@ -156,18 +156,36 @@ class VehicleConnection:
         self.sock.sendto(msg.pack(self.mav), self.vehicle_addr)
         self.mav.seq = (self.mav.seq + 1) % 256
 
-    def command(self, command: int, params: Iterable[float] = (), timeout_s: float = 1.0, retries: int = 3) -> int:
-        """COMMAND_LONG with retransmission (confirmation counts up); returns the MAV_RESULT."""
+    def command(self, command: int, params: Iterable[float] = (), timeout_s: float = 1.0, retries: int = 3,
+                on_progress: Callable[[int], None] | None = None) -> int:
+        """COMMAND_LONG, retransmitted (confirmation counts up) until it is answered; returns the MAV_RESULT.
+
+        A long-running command answers IN_PROGRESS first: retransmission stops, `on_progress(percent)`
+        sees each progress report, and the final answer is awaited for as long as progress keeps coming
+        (each report allows another (retries + 1) * timeout_s of vehicle time, as MAVSDK does)."""
         p = (list(params) + [0.0] * 7)[:7]
-        for confirmation in range(retries + 1):
-            self.acks.clear()
-            self.send(self.mav.command_long_encode(*self.target, command, confirmation, *p))
-            got = self.wait(lambda: any(a.command == command for a in self.acks), timeout_s)
-            if got:
-                ack = next(a for a in self.acks if a.command == command)
-                if ack.result != 5:          # IN_PROGRESS: keep waiting for the final answer
-                    return ack.result
-        raise CommandFailed(command, None)
+        self.acks.clear()
+        confirmation = 0
+        self.send(self.mav.command_long_encode(*self.target, command, confirmation, *p))
+        patience = timeout_s
+        in_progress = False
+        while True:
+            if not self.wait(lambda: any(a.command == command for a in self.acks), patience):
+                if in_progress:
+                    raise CommandFailed(command, None, "progress reports stopped")
+                confirmation += 1
+                if confirmation > retries:
+                    raise CommandFailed(command, None)
+                self.send(self.mav.command_long_encode(*self.target, command, confirmation, *p))
+                continue
+            ack = next(a for a in self.acks if a.command == command)
+            self.acks.remove(ack)
+            if ack.result != 5:                      # anything but IN_PROGRESS is the answer
+                return ack.result
+            in_progress = True
+            patience = timeout_s * (retries + 1)
+            if on_progress is not None:
+                on_progress(ack.progress)
 
     def _require(self, command: int, params, what: str) -> None:
         before = len(self.texts)

@@ -22,6 +22,7 @@ from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
 from .params import ParamDef, ParamService, ParamStore
+from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.jitter import Jitter
 from .runtime.rate_group import RateGroup
@@ -97,6 +98,11 @@ class Autopilot:
         self._logged_events = 0         # supervisor events already in the log
         self._logged_plan = None        # the manoeuvre whose path is in the log
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
+        self.calibration = CalibrationService(
+            set_param=self.param_service.set_local, say=self.supervisor.text, armed=lambda: self.supervisor.armed,
+            attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
+        self._gyro_off = self._accel_off = (0.0, 0.0, 0.0)
+        self._take_imu_offsets()
         self._aux_due = 0.0
 
     # ------------------------------------------------------------------ HIL side (hot path)
@@ -122,6 +128,8 @@ class Autopilot:
             if mid == MSG_ID_HIL_SENSOR:
                 hs = decode(mid, frame.payload)
                 sample_us = hs.time_usec
+                if self.calibration.active:
+                    self._calibration_sample(hs)
                 if self.inertial is not None:
                     imu = hs
             elif mid == MSG_ID_ODOMETRY and self.cfg.state_source == "odometry":
@@ -155,6 +163,17 @@ class Autopilot:
         self._new_sample = True
         return self.actuator_message(sample_us)
 
+    def _calibration_sample(self, hs) -> None:
+        """A raw HIL_SENSOR sample for the running calibration (groups without new data left out)."""
+        fu = hs.fields_updated
+        self.calibration.sample(hs.time_usec * 1e-6,
+                                (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
+                                (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
+
+    def _take_imu_offsets(self) -> None:
+        self._gyro_off = tuple(self.cfg.imu["gyro_offset"])
+        self._accel_off = tuple(self.cfg.imu["accel_offset"])
+
     def _on_inertial(self, sample_us, imu, gt_rec, now_us):
         """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
         if sample_us is None:
@@ -171,7 +190,9 @@ class Autopilot:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
             if m is not None:
                 self.inertial.absolute(m)
-        s = self.inertial.imu(t, (imu.xacc, imu.yacc, imu.zacc), (imu.xgyro, imu.ygyro, imu.zgyro))
+        (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off     # calibration offsets
+        s = self.inertial.imu(t, (imu.xacc - ax, imu.yacc - ay, imu.zacc - az),
+                              (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz))
         self.new_state = False
         if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
             self.state = s
@@ -328,6 +349,8 @@ class Autopilot:
         self.gcs = gcs
         if hasattr(gcs, "outputs"):
             gcs.outputs.battery = self.battery
+        if hasattr(gcs, "attach_calibration"):
+            gcs.attach_calibration(self.calibration)
 
     @property
     def _thrust_max(self) -> float:
@@ -356,7 +379,9 @@ class Autopilot:
             self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
-            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla)
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
+            self.calibration.config = new_cfg.imu
+            self._take_imu_offsets()
             if self.gcs is not None and hasattr(self.gcs, "cfg") and hasattr(self.gcs.cfg, "home_lla"):
                 self.gcs.cfg = replace(self.gcs.cfg, home_lla=tuple(new_cfg.home_lla))
         if self.log is not None:
@@ -381,6 +406,7 @@ class Autopilot:
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
             "params": self.param_service.stats(),
+            "calibration": dict(self.calibration.results),
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
                 "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},

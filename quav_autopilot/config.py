@@ -35,6 +35,12 @@ SCHEMA = {
         "idle_command": Field("float", 0.1, lo=0.0, hi=0.5),
         "state_timeout_s": Field("float", 0.1, lo=0.001, hi=10.0),
     },
+    "imu": {
+        "gyro_offset": Field("floats", (0.0, 0.0, 0.0), length=3, lo=-1.0, hi=1.0, doc="rad/s FRD"),
+        "accel_offset": Field("floats", (0.0, 0.0, 0.0), length=3, lo=-3.0, hi=3.0, doc="m/s^2 FRD"),
+        "gyro_cal_s": Field("float", 2.0, lo=0.1, hi=60.0),
+        "accel_cal_s": Field("float", 2.0, lo=0.1, hi=60.0),
+    },
     "log": {"rate_hz": Field("float", 1000.0, lo=0.0, hi=10000.0)},
 }
 
@@ -58,6 +64,7 @@ class AutopilotConfig:
     supervisor: Mapping[str, float]
     log_rate_hz: float
     instance: int
+    imu: Mapping[str, Any]
     raw: Mapping[str, Any]
 
 
@@ -95,5 +102,5 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         silence_timeout_s=c["hil"]["silence_timeout_s"], position_smoothing=c["hil"]["position_smoothing"],
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
         gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
-        log_rate_hz=c["log"]["rate_hz"], instance=n, raw=raw,
+        log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw,
     )

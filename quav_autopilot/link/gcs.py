@@ -37,7 +37,17 @@ nor 0, are dropped and counted as `not_for_us`):
   GET_HOME_POSITION 410                 -> HOME_POSITION (MAVProxy asks every 2 s until it has one)
   PREFLIGHT_STORAGE 245                 p1 0 read / 1 write / 2 reset the parameters (the service's
                                         ``storage(op, armed)``; UNSUPPORTED when it has none)
+  PREFLIGHT_CALIBRATION 241             p1 1 gyro, p5 4 simple accelerometer, all 0 cancel: a long
+                                        command (below; runtime/calibration.py; only once attached)
   ====================================  ==============================================================
+
+  Long-running commands (calibration) answer IN_PROGRESS at once, then again every `progress_period_s`
+  with COMMAND_ACK.progress (0..100), and finally their result (ACCEPTED, FAILED, or CANCELLED when
+  cancelled) to the sender, as the MAVLink command protocol has it. A retransmission of the running
+  command is answered IN_PROGRESS with its progress; once it has finished, with its final result.
+  Navigation commands (takeoff, land, RTL, mission start) are ACCEPTED at once, as on PX4: their
+  progress is the flight mode, landed state and mission items, and MAVSDK's Action calls (which take the
+  first answer as the result) expect it.
 
   Anything else -> MAV_RESULT_UNSUPPORTED; bad parameters (NaN where a value is needed, out of range, not
   an integer where one is meant) -> MAV_RESULT_DENIED; Supervisor refusals -> its Result, with a
@@ -96,6 +106,7 @@ MAV_COMP_ID_AUTOPILOT1 = 1
 
 MAV_STATE_UNINIT = 0
 MAV_STATE_BOOT = 1
+MAV_STATE_CALIBRATING = 2
 MAV_STATE_STANDBY = 3
 MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
@@ -124,6 +135,7 @@ MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_PREFLIGHT_CALIBRATION = 241
 MAV_CMD_PREFLIGHT_STORAGE = 245
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -278,7 +290,8 @@ class GcsConfig:
     sensors: SYS_STATUS present/enabled bits. capabilities: AUTOPILOT_VERSION bits.
     sw_version: (major, minor, patch) in AUTOPILOT_VERSION (PX4's packing, release type).
     max_takeoff_alt: NAV_TAKEOFF above this [m above home] is DENIED.
-    confirm_window_s: how long a COMMAND_LONG retransmission is answered from the first answer."""
+    confirm_window_s: how long a COMMAND_LONG retransmission is answered from the first answer.
+    progress_period_s: how often a long-running command repeats IN_PROGRESS [s]."""
 
     home_lla: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
     rates_hz: Mapping[int | str, float] = field(default_factory=dict)
@@ -287,6 +300,7 @@ class GcsConfig:
     sw_version: tuple[int, int, int] = (0, 1, 0)
     max_takeoff_alt: float = 100.0
     confirm_window_s: float = 5.0
+    progress_period_s: float = 0.5
 
 
 # --- parameters: the seam ---------------------------------------------------------------------------------
@@ -369,6 +383,18 @@ class Command:
 _Outcome = tuple[int, str, list]      # (MAV_RESULT, reason, messages that follow the ACK)
 
 
+@dataclass(slots=True)
+class _Job:
+    """A long-running command: `poll(now)` -> (final MAV_RESULT or None, progress 0..100)."""
+
+    command: int
+    dst: Peer
+    key: bytes
+    poll: Callable[[float], tuple[int | None, int]]
+    next_report: float
+    progress: int = 0
+
+
 class GcsLink:
     """Vehicle side of the GCS link. See the module docstring for the protocol.
 
@@ -446,6 +472,8 @@ class GcsLink:
             self._commands[MAV_CMD_PREFLIGHT_STORAGE] = self._cmd_preflight_storage
         # COMMAND_LONG answers, for retransmissions: (sender, command) -> (key, result, time)
         self._answered: dict[tuple[Peer, int], tuple[bytes, int, float]] = {}
+        self._jobs: dict[int, _Job] = {}   # long-running commands by command id
+        self.calibration = None            # a CalibrationService, once attached
         self._event_cursor = 0
         self._now: float | None = None     # time of the message being handled (for callbacks)
         self._mission_phase = MISSION_STATE_NOT_STARTED
@@ -470,6 +498,11 @@ class GcsLink:
         self.sent_types: dict[str, int] = {}
 
     # ------------------------------------------------------------------ app-facing API
+
+    def attach_calibration(self, service) -> None:
+        """Serve MAV_CMD_PREFLIGHT_CALIBRATION with `service` (runtime.calibration.CalibrationService)."""
+        self.calibration = service
+        self._commands[MAV_CMD_PREFLIGHT_CALIBRATION] = self._cmd_calibration
 
     def update_state(self, state: VehicleState | None) -> None:
         """The latest state estimate (the app sets it every step; commands and telemetry read it)."""
@@ -641,14 +674,17 @@ class GcsLink:
             if prev is not None and prev[0] == cmd.key() and now - prev[2] <= self.cfg.confirm_window_s:
                 self.commands_repeated += 1
                 self._count_result(prev[1])
-                return [self._ack(cmd.command, prev[1], src)]
+                job = self._jobs.get(cmd.command)
+                progress = job.progress if prev[1] == MAV_RESULT_IN_PROGRESS and job is not None else 0
+                return [self._ack(cmd.command, prev[1], src, progress)]
         result, reason, extra = handler(cmd, now, src)
         result = int(result)
         self._count_result(result)
         if not query:
             self._answered[slot] = (cmd.key(), result, now)
         out = [self._ack(cmd.command, result, src)]
-        if result != MAV_RESULT_ACCEPTED and result != MAV_RESULT_UNSUPPORTED and reason and not query:
+        if result not in (MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_IN_PROGRESS) and reason \
+                and not query:
             out.extend(self._statustext(reason, MAV_SEVERITY_WARNING))
         out.extend(extra)
         return out
@@ -665,12 +701,39 @@ class GcsLink:
         p1, p2 = cmd.params[0], cmd.params[1]
         if p1 not in (0.0, 1.0):       # NaN fails this too
             return MAV_RESULT_DENIED, f"arm/disarm: param1 must be 1 or 0, got {p1}", []
+        if p1 == 1.0 and self.calibration is not None and self.calibration.running:
+            return MAV_RESULT_TEMPORARILY_REJECTED, "arm: calibration in progress", []
         if p1 == 1.0:
             force = p2 in (FORCE_MAGIC, ARDUPILOT_ARM_FORCE)
             result, text = self.sup.arm(now, self.state, force=force)
         else:
             result, text = self.sup.disarm(now, force=p2 == FORCE_MAGIC)
         return result, text, []
+
+    def _cmd_calibration(self, cmd: Command, now: float, src: Peer) -> _Outcome:
+        result, text = self.calibration.request(cmd.params, now)
+        if result == MAV_RESULT_IN_PROGRESS:
+            self._jobs[cmd.command] = _Job(cmd.command, src, cmd.key(), self.calibration.poll,
+                                           now + self.cfg.progress_period_s)
+        return result, text, []
+
+    def _poll_jobs(self, now: float) -> list:
+        """Progress and final answers of the long-running commands (see the module doc)."""
+        out = []
+        for cid, job in list(self._jobs.items()):
+            final, job.progress = job.poll(now)
+            if final is not None:
+                del self._jobs[cid]
+                self._count_result(final)
+                slot = (job.dst, cid)
+                prev = self._answered.get(slot)
+                if prev is not None and prev[0] == job.key:     # a late retransmission gets the result
+                    self._answered[slot] = (job.key, final, now)
+                out.append(self._ack(cid, final, job.dst, 100 if final == MAV_RESULT_ACCEPTED else job.progress))
+            elif now >= job.next_report:
+                job.next_report = now + self.cfg.progress_period_s
+                out.append(self._ack(cid, MAV_RESULT_IN_PROGRESS, job.dst, job.progress))
+        return out
 
     def _takeoff_alt(self, cmd: Command) -> tuple[float | None, int, str]:
         """(altitude above home or None for the default, MAV_RESULT, reason)."""
@@ -825,8 +888,8 @@ class GcsLink:
             interval = 0               # not available
         return MAV_RESULT_ACCEPTED, "", [self._mav.message_interval_encode(msgid, interval)]
 
-    def _ack(self, command: int, result: int, dst: Peer):
-        return self._mav.command_ack_encode(command, int(result), 0, 0, dst[0], dst[1])
+    def _ack(self, command: int, result: int, dst: Peer, progress: int = 0):
+        return self._mav.command_ack_encode(command, int(result), progress, 0, dst[0], dst[1])
 
     def _count_result(self, result: int) -> None:
         key = RESULT_NAMES.get(int(result), str(int(result)))
@@ -853,6 +916,8 @@ class GcsLink:
     def tick(self, now: float) -> list:
         """Messages due at `now`: protocol retries, supervisor events, then the streams that are due."""
         out = self.mission.tick(now)
+        if self._jobs:
+            out.extend(self._poll_jobs(now))
         out.extend(self.params.tick(now))
         out.extend(self._drain_events(now))
         sent_now = {m.get_msgId() for m in out}
@@ -943,6 +1008,8 @@ class GcsLink:
         base, custom = modes.encode(self.sup.mode, self.sup.armed)
         if self.state is None:
             status = MAV_STATE_BOOT
+        elif self.calibration is not None and self.calibration.running:
+            status = MAV_STATE_CALIBRATING
         elif self.sup.armed:
             status = MAV_STATE_ACTIVE if self._fresh(now) else MAV_STATE_CRITICAL
         else:

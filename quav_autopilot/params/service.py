@@ -59,6 +59,7 @@ class ParamService:
         self.per_tick = per_tick
         self.storage_path: str | None = None
         self._pending: list[int] = []
+        self._outbox: list[int] = []    # PARAM_VALUEs owed for on-board sets
         self.sets_accepted = 0
         self.sets_refused = 0
         self.unknown = 0
@@ -118,23 +119,41 @@ class ParamService:
             self.sets_refused += 1
             self.say(f"param set refused: unknown parameter {name!r}", 4)
             return []
-        old = store.values[name]
-        value = self._decode_set(d, wire, ptype)
-        r = store.set(name, value, armed=self.armed())
+        refused = self._apply(d, self._decode_set(d, wire, ptype), now)
+        if refused is not None:
+            self.say(f"param set refused: {refused[0]}", refused[1])
+        return [self.value_message(store.index(name))]
+
+    def _apply(self, d: ParamDef, value: float, now: float) -> tuple[str, int] | None:
+        """Check and fly one value; None, or (why it was refused, STATUSTEXT severity): the old value stays."""
+        store = self.store
+        old = store.values[d.name]
+        r = store.set(d.name, value, armed=self.armed())
         if not r.ok:
             self.sets_refused += 1
-            self.say(f"param set refused: {r.reason}", 4)
-        else:
-            self.sets_accepted += 1
-            if r.value != old and self.on_change is not None:
-                try:
-                    self.on_change(d, old, r.value, now)
-                except Exception as exc:   # never leave a value in the store the vehicle does not fly
-                    store.values[name] = old
-                    self.sets_accepted -= 1
-                    self.sets_refused += 1
-                    self.say(f"param set refused: {name}: {exc}", 3)
-        return [self.value_message(store.index(name))]
+            return r.reason, 4
+        self.sets_accepted += 1
+        if r.value != old and self.on_change is not None:
+            try:
+                self.on_change(d, old, r.value, now)
+            except Exception as exc:   # never leave a value in the store the vehicle does not fly
+                store.values[d.name] = old
+                self.sets_accepted -= 1
+                self.sets_refused += 1
+                return f"{d.name}: {exc}", 3
+        return None
+
+    def set_local(self, name: str, value: float, now: float) -> str | None:
+        """A set made on board (a calibration's result): checked and flown as a PARAM_SET would be, its
+        PARAM_VALUE broadcast at the next tick so every GCS's copy follows. None, or why it was refused."""
+        d = self.store.by_name.get(name)
+        if d is None:
+            return f"unknown parameter {name!r}"
+        refused = self._apply(d, value, now)
+        if refused is not None:
+            return refused[0]
+        self._outbox.append(self.store.index(name))
+        return None
 
     # ------------------------------------------------------------------ files
 
@@ -175,10 +194,12 @@ class ParamService:
             return 4, f"param storage: {exc}"
 
     def tick(self, now: float) -> list:
-        if not self._pending:
-            return []
-        batch, self._pending = self._pending[:self.per_tick], self._pending[self.per_tick:]
-        return [self.value_message(i) for i in batch]
+        out = [self.value_message(i) for i in self._outbox]
+        self._outbox.clear()
+        if self._pending:
+            batch, self._pending = self._pending[:self.per_tick], self._pending[self.per_tick:]
+            out.extend(self.value_message(i) for i in batch)
+        return out
 
     def stats(self) -> dict:
         return {"count": len(self.store), "sets_accepted": self.sets_accepted,

@@ -55,9 +55,9 @@ ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
 class InProcessSitl:
-    """Plant + autopilot + GCS in one process (see the module doc)."""
+    """Plant + autopilot + GCS in one process (see the module doc); sensors: the plant's SensorSuite."""
 
-    def __init__(self, scenario: str, log=None):
+    def __init__(self, scenario: str, log=None, sensors=None):
         sc = self.scenario = load_scenario(scenario)
         cfg = autopilot_config()
         ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot})
@@ -70,7 +70,7 @@ class InProcessSitl:
             self.plant = Plant(vehicle, ctrl.dt, position=PAPER_START, held=True, wrench=sc.wrench)
         else:
             self.plant = Plant(vehicle, ctrl.dt, position=(0.0, 0.0, 0.0), wrench=sc.wrench)
-        self.hil = HilLink(self.plant, sysid=cfg.sysid)
+        self.hil = HilLink(self.plant, sensors, sysid=cfg.sysid)
         self.omega_max = self.plant.rotors.omega_max
         self._sample, self._sample_us = b"", -1
         self.act_parser = FrameParser()
