@@ -574,3 +574,68 @@ def test_ground_truth_with_the_imu_flies_the_paper_mission(monkeypatch):
     # and the estimate stayed within the ground truth's resolution of the truth
     assert math.dist(sim.ap.state.p, sim.plant.position) < 0.01
     assert sim.ap.held_commands == 0 and sim.ap.control_errors == 0
+
+
+# ---------------------------------------------------------------------------------------- calibration
+
+def test_imu_calibration_measures_the_plants_biases_and_the_imu_source_then_flies(monkeypatch):
+    """The plant's IMU has biases (gyro 0.02 / -0.015 / 0.03 rad/s, accel 0.3 / -0.2 / 0.15 m/s^2) and
+    noise; the autopilot's state comes from HIL_SENSOR + HIL_STATE_QUATERNION ("ground_truth_imu").
+    Uncalibrated, the take-off diverges; MAV_CMD_PREFLIGHT_CALIBRATION (gyro, then simple accel) over
+    the GCS link finds the biases, broadcasts the CAL_* parameters, and the same take-off then holds
+    within the bias-free run's centimetre. Measured: offsets within 2e-4 of the biases; hover error
+    after 12 s 1.1 cm (bias-free 0.8 cm), uncalibrated kilometres."""
+    import dataclasses
+    from quav_autopilot.control.config import load_profile
+    from quav_sitl_plant.sensors import SensorSuite, sensor_config
+
+    gyro_bias, accel_bias = (0.02, -0.015, 0.03), (0.3, -0.2, 0.15)
+    base_ap, base_ctrl = autopilot_config, controller_config
+    monkeypatch.setattr(sys.modules[__name__], "autopilot_config",
+                        lambda: dataclasses.replace(base_ap(), state_source="ground_truth_imu"))
+    monkeypatch.setattr(sys.modules[__name__], "controller_config",
+                        lambda overrides=None: base_ctrl(overrides={**(overrides or {}), **load_profile("robust")}))
+
+    def vehicle(biased: bool) -> InProcessSitl:
+        imu = {"gyro_noise": 0.005, "accel_noise": 0.05}
+        if biased:
+            imu.update(gyro_bias=list(gyro_bias), accel_bias=list(accel_bias))
+        sim = InProcessSitl("ground", sensors=SensorSuite(sensor_config({"imu": imu})))
+        sim.run(0.2)
+        return sim
+
+    def hover_error(sim: InProcessSitl) -> float:
+        assert sim.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0).result == 0, sim.texts()
+        assert sim.command(22, 0, 0, 0, 0, 0, 0, 2.0).result == 0, sim.texts()
+        sim.run(12.0)
+        return math.dist(sim.plant.position, sim.ap.ref.p)
+
+    def calibrate(sim: InProcessSitl, *params) -> list:
+        mark = len(sim.rx)
+        first = sim.command(241, *params)
+        assert first.result == 5 and first.progress == 0          # IN_PROGRESS
+        acks = lambda: [m for m in sim.rx[mark:] if m.get_type() == "COMMAND_ACK" and m.command == 241]  # noqa: E731
+        assert sim.run(5.0, until=lambda: acks()[-1].result != 5)
+        return acks()
+
+    sim = vehicle(biased=True)
+    mark = len(sim.rx)
+    gyro_acks = calibrate(sim, 1.0)
+    assert [a.result for a in gyro_acks] == [5, 5, 5, 5, 0] and gyro_acks[-1].progress == 100
+    accel_acks = calibrate(sim, 0, 0, 0, 0, 4.0)
+    assert accel_acks[-1].result == 0
+    values = sim.ap.params.values
+    assert [values[f"CAL_GYRO0_{a}OFF"] for a in "XYZ"] == pytest.approx(gyro_bias, abs=5e-4)
+    assert [values[f"CAL_ACC0_{a}OFF"] for a in "XYZ"] == pytest.approx(accel_bias, abs=5e-3)
+    # every GCS's copy follows: the six parameters were broadcast with their new values
+    sent = {m.param_id: m.param_value for m in sim.rx[mark:] if m.get_type() == "PARAM_VALUE"}
+    assert sent == pytest.approx({k: v for k, v in values.items() if k.startswith("CAL_")}, abs=1e-6)
+    texts = sim.texts()
+    assert "[cal] calibration done: gyro" in texts and "[cal] calibration done: accel" in texts
+    sim.run(5.0)                       # the estimate settles onto the corrected accelerometer
+    calibrated = hover_error(sim)
+
+    clean = hover_error(vehicle(biased=False))
+    uncalibrated = hover_error(vehicle(biased=True))
+    assert calibrated < 0.02 and clean < 0.02, (calibrated, clean)
+    assert uncalibrated > 1.0, uncalibrated

@@ -749,3 +749,101 @@ def test_a_plan_replaced_or_cleared_in_flight_reports_the_plan_still_flying(arme
     assert rig.sup.mission_done
     last = of_type(sent, "MISSION_CURRENT")[-1]
     assert last.total == 65535 and last.mission_state == gcs.MISSION_STATE_NO_MISSION
+
+
+# --- long-running commands: calibration -----------------------------------------------------------------
+
+def calibrating_rig(seconds=1.0):
+    from quav_autopilot.runtime.calibration import CalibrationService
+    rig = Rig()
+    rig.params = {}
+    svc = CalibrationService(set_param=lambda n, v, now: rig.params.__setitem__(n, v),
+                             say=rig.sup.text, armed=lambda: rig.sup.armed,
+                             attitude=lambda: rig.link.state.q if rig.link.state else None,
+                             config={"gyro_cal_s": seconds, "accel_cal_s": seconds})
+    rig.link.attach_calibration(svc)
+    rig.svc = svc
+    rig.set_state()
+    return rig
+
+
+def run_imu(rig, seconds, gyro=(0.01, -0.02, 0.005), t_end=None):
+    """1 kHz IMU samples into the calibration, the link ticked every 4 ms: what it sent."""
+    out = []
+    n = int(round(seconds / 0.001))
+    t0 = rig.now
+    for k in range(1, n + 1):
+        t = t0 + k * 0.001
+        if rig.svc.active:
+            rig.svc.sample(t, (0.0, 0.0, -9.81), gyro)
+        if k % 4 == 0:
+            out += rig.tick(t)
+    return out
+
+
+def test_calibration_reports_in_progress_then_the_result_to_its_sender():
+    rig = calibrating_rig(1.0)
+    first = ack_of(rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0))
+    assert (first.result, first.progress) == (gcs.MAV_RESULT_IN_PROGRESS, 0)
+    assert rig.heartbeat().system_status == gcs.MAV_STATE_CALIBRATING
+    out = run_imu(rig, 1.2)
+    acks = of_type(out, "COMMAND_ACK")
+    assert all(a.command == gcs.MAV_CMD_PREFLIGHT_CALIBRATION and (a.target_system, a.target_component) == GCS
+               for a in acks)
+    # IN_PROGRESS every 0.5 s of vehicle time with the progress so far, then ACCEPTED (100)
+    assert [(a.result, a.progress) for a in acks] == [(5, 49), (5, 99), (0, 100)]
+    assert rig.params == pytest.approx({"CAL_GYRO0_XOFF": 0.01, "CAL_GYRO0_YOFF": -0.02,
+                                        "CAL_GYRO0_ZOFF": 0.005}, abs=1e-9)
+    said = texts(out)
+    assert "[cal] calibration done: gyro" in said and any(t.startswith("[cal] progress <") for t in said)
+    assert rig.heartbeat().system_status == gcs.MAV_STATE_STANDBY
+    assert rig.link.commands_by_result == {"IN_PROGRESS": 1, "ACCEPTED": 1}
+
+
+def test_a_retransmission_while_running_gets_its_progress_and_is_not_restarted():
+    rig = calibrating_rig(2.0)
+    rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
+    run_imu(rig, 0.8)
+    again = ack_of(rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0, confirmation=1))
+    assert again.result == gcs.MAV_RESULT_IN_PROGRESS and 38 <= again.progress <= 40
+    assert rig.link.commands_repeated == 1
+    # a new request (confirmation 0) while one runs: busy
+    busy = rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
+    assert ack_of(busy).result == TEMP_REJECTED and "in progress" in texts(busy)[0]
+    # arming is refused until it is done
+    arm = rig.command(gcs.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack_of(arm).result == TEMP_REJECTED and texts(arm) == ["arm: calibration in progress"]
+    assert not rig.sup.armed
+    out = run_imu(rig, 1.5)
+    assert [a.result for a in of_type(out, "COMMAND_ACK")][-1] == ACCEPTED
+    # after the end, a late retransmission of the original gets the final answer
+    late = ack_of(rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0, confirmation=2))
+    assert late.result == ACCEPTED
+    rig.set_state()
+    assert ack_of(rig.command(gcs.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == ACCEPTED
+
+
+def test_cancel_answers_the_canceller_and_the_original_gets_cancelled():
+    rig = calibrating_rig(2.0)
+    rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
+    run_imu(rig, 0.3)
+    other = (250, 191)           # a second ground station cancels it
+    cancel = rig.send(rig.g.command_long_encode(1, 1, gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 0, *[0.0] * 7), src=other)
+    c = [m for m in cancel if m.get_type() == "COMMAND_ACK"]
+    assert len(c) == 1 and c[0].result == ACCEPTED and (c[0].target_system, c[0].target_component) == other
+    out = rig.tick(rig.now + 0.004)
+    final = ack_of(out)                              # addressed to the first GCS
+    assert final.result == gcs.MAV_RESULT_CANCELLED and 10 <= final.progress <= 20
+    assert "[cal] calibration cancelled" in texts(out) and rig.params == {}
+    assert not of_type(run_imu(rig, 1.0), "COMMAND_ACK")     # nothing more about it
+
+
+def test_refused_calibrations_say_why_and_without_a_service_it_is_unsupported():
+    rig = calibrating_rig()
+    out = rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 1.0)   # 6-side accel
+    assert ack_of(out).result == DENIED and "turned by hand" in "".join(texts(out))   # chunked
+    assert ack_of(Rig().command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)).result == UNSUPPORTED
+    # armed: denied
+    assert ack_of(rig.command(gcs.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == ACCEPTED
+    out = rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
+    assert ack_of(out).result == DENIED and texts(out) == ["calibration: disarm first"]
