@@ -90,6 +90,7 @@ class CalibrationService:
         kind, why = kind_of(params)
         if kind == "cancel":
             if self.run is None:
+                self.say("calibration: none running", SEV_INFO)
                 return MAV_RESULT_ACCEPTED, "calibration: none running"
             self._cancelled = True
             return MAV_RESULT_ACCEPTED, "calibration: cancelling"

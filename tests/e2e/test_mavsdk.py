@@ -356,12 +356,14 @@ def test_mavsdk_discovers_uploads_arms_takes_off_flies_the_mission_and_lands(sit
               f"{gcs.get('commands')}, unknown {gcs.get('unknown_types')}; MAVSDK texts {sdk_texts}")
 
 
-def test_mavsdk_reads_and_sets_the_takeoff_and_rtl_altitudes(sitl):
+def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_altitudes(sitl):
     """Action.get_takeoff_altitude / get_return_to_launch_altitude / set_takeoff_altitude: MAVSDK reads
     and writes PX4's parameters MIS_TAKEOFF_ALT and RTL_RETURN_ALT (PARAM_REQUEST_READ / PARAM_SET by
     name), and for PX4 sends NAV_TAKEOFF without an altitude (param7 NaN), so the vehicle's own takeoff
     altitude is the one MAVSDK set. It must read the vehicle's values (MIS_TAKEOFF_ALT, RTL_RETURN_ALT), and a
-    takeoff after set_takeoff_altitude(1.5) must climb to 1.5 m."""
+    takeoff after set_takeoff_altitude(1.5) must climb to 1.5 m. Before the flight, MAVSDK's
+    Calibration.calibrate_gyro runs the vehicle's long-running PREFLIGHT_CALIBRATION: progress (from the
+    IN_PROGRESS acks and PX4's "[cal]" texts) and then SUCCESS."""
     mav_port, my_port = free_port("udp"), free_port("udp")
     vehicle = sitl(scenario="ground", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl")
     with vehicle.connection(my_port) as v:
@@ -382,6 +384,22 @@ def test_mavsdk_reads_and_sets_the_takeoff_and_rtl_altitudes(sitl):
                 if result != ActionResult.SUCCESS or abs(value - want.value) > 1e-4:
                     problems.append(f"Action.{what}() -> {result.name} {value:g}; the vehicle's value is "
                                     f"{want.name} = {want.value:g}")
+            # ---- a long-running command: gyro calibration (IN_PROGRESS acks and PX4's [cal] texts)
+            from mavsdk.plugins.calibration.calibration import Calibration, CalibrationResult
+            cal = Calibration(system)
+            answers: list = []
+            cal.calibrate_gyro_async(lambda r, p, _: answers.append((r, p.progress if p.has_progress else None)))
+            ses.until(lambda: answers and answers[-1][0] != CalibrationResult.NEXT, 20.0,
+                      f"MAVSDK: gyro calibration did not end ({answers})")
+            steps = [pr for r, pr in answers[:-1]]
+            assert answers[-1][0] == CalibrationResult.SUCCESS, answers
+            assert all(r == CalibrationResult.NEXT for r, _ in answers[:-1]) and len(steps) >= 4, answers
+            shown = [x for x in steps if x is not None]
+            assert shown == sorted(shown) and shown[-1] >= 0.9, answers    # MAVSDK's progress is 0..1
+            assert any(t == "[cal] calibration done: gyro" for _, _, t in v.texts)
+            offsets = [v.read_param(f"CAL_GYRO0_{a}OFF").value for a in "XYZ"]
+            assert max(abs(x) for x in offsets) < 1e-3, offsets      # the default plant's gyro has no bias
+
             new_alt = 1.5
             (result,) = ses.call(lambda cb: action.set_takeoff_altitude_async(new_alt, cb),
                                  "set_takeoff_altitude", wall_s=15.0)

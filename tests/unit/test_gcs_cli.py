@@ -21,6 +21,7 @@ from quav_autopilot.link.gcs import GcsLink
 from quav_autopilot.link.mission_encoding import mission_from_items
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_protocol import MissionServer
+from quav_autopilot.runtime.calibration import CalibrationService
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
 from quav_wire.transport import free_port
 
@@ -185,6 +186,12 @@ class FakeVehicle:
     def __init__(self, gcs_port: int, p=(0.0, 0.0, -2.0), step: float = 0.01, sysid: int = 1, mission=None):
         self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: mission_from_items(items, start, yaw))
         self.link = GcsLink(self.sup, sysid=sysid, mission=mission)
+        self.cal_params: dict[str, float] = {}
+        self.gyro = (0.01, -0.02, 0.005)     # what its (noise-free) gyro reads at rest
+        self.link.attach_calibration(CalibrationService(
+            set_param=lambda n, v, now: self.cal_params.__setitem__(n, v), say=self.sup.text,
+            armed=lambda: self.sup.armed, attitude=lambda: (1.0, 0.0, 0.0, 0.0),
+            config={"gyro_cal_s": 2.0, "accel_cal_s": 2.0}))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
@@ -216,6 +223,8 @@ class FakeVehicle:
             self.link.update_state(s)
             if self.sup.armed:
                 self.sup.reference(self.now, s)
+            if self.link.calibration.active and not self.frozen:
+                self.link.calibration.sample(self.now, (0.0, 0.0, -9.81), self.gyro)
             out = []
             while True:
                 try:
@@ -321,6 +330,23 @@ def test_fly_a_short_mission_and_wait_for_it(tmp_path, capsys, vehicle):
     assert code == 0 and out.startswith("complete at vehicle time"), err
     code, out, err = gcs(capsys, vehicle, "wait", "--for", "hold", "--timeout", "5")
     assert code == 0, err
+
+
+def test_calibrate_shows_progress_then_the_offsets_and_refuses_when_armed(capsys, vehicle):
+    code, out, err = gcs(capsys, vehicle, "calibrate", "gyro")
+    assert code == 0, err
+    lines = out.splitlines()
+    progress = [int(x.split()[-1].rstrip("%")) for x in lines if x.startswith("gyro calibration: ")]
+    assert len(progress) >= 2 and progress == sorted(progress) and progress[0] == 0, out
+    assert lines[-1].startswith("gyro calibrated (vehicle: ") and "+0.0100 -0.0200 +0.0050 rad/s" in lines[-1]
+    assert "[cal] progress" not in lines[-1]
+    assert vehicle.cal_params == pytest.approx({"CAL_GYRO0_XOFF": 0.01, "CAL_GYRO0_YOFF": -0.02,
+                                                "CAL_GYRO0_ZOFF": 0.005})
+    code, out, err = gcs(capsys, vehicle, "calibrate", "cancel")
+    assert code == 0 and "calibration cancelled (vehicle: calibration: none running)" in out, err
+    assert gcs(capsys, vehicle, "arm")[0] == 0
+    code, _, err = gcs(capsys, vehicle, "calibrate", "accel")
+    assert code == 1 and "accel calibration refused: DENIED (calibration: disarm first)" in err
 
 
 def test_modes_by_any_name(capsys, vehicle):
