@@ -69,17 +69,13 @@ class CalibrationService:
         self.set_param, self.say, self.armed, self.attitude = set_param, say, armed, attitude
         self.config, self.g, self.sample_timeout_s = config, g, sample_timeout_s
         self.run: ImuCalibration | None = None
+        self.active = False             # IMU samples are wanted (a plain attribute: read per HIL_SENSOR)
         self._cancelled = False
         self._last_n = 0
         self._last_change = 0.0
         self._said_pct = 0
         self.results: dict[str, int] = {}          # final outcomes by name, for the log
         self.last_offsets: dict[str, tuple] = {}
-
-    @property
-    def active(self) -> bool:
-        """A calibration is running: IMU samples are wanted."""
-        return self.run is not None and not self._cancelled
 
     @property
     def running(self) -> str | None:
@@ -93,6 +89,7 @@ class CalibrationService:
                 self.say("calibration: none running", SEV_INFO)
                 return MAV_RESULT_ACCEPTED, "calibration: none running"
             self._cancelled = True
+            self.active = False
             return MAV_RESULT_ACCEPTED, "calibration: cancelling"
         if kind is None:
             return MAV_RESULT_DENIED, why
@@ -106,6 +103,7 @@ class CalibrationService:
         duration = self.config["gyro_cal_s" if kind == "gyro" else "accel_cal_s"]
         self.run = ImuCalibration(kind, duration, g=self.g, attitude=q or (1.0, 0.0, 0.0, 0.0))
         self._cancelled = False
+        self.active = True
         self._last_n, self._last_change, self._said_pct = 0, now, 0
         self.say(f"[cal] calibration started: 2 {kind}", SEV_INFO)
         return MAV_RESULT_IN_PROGRESS, ""
@@ -150,6 +148,7 @@ class CalibrationService:
         kind = self.run.kind
         self.run = None
         self._cancelled = False
+        self.active = False
         self.say(text, SEV_INFO if result == MAV_RESULT_ACCEPTED else SEV_WARNING)
         key = f"{kind}:{_OUTCOMES[result]}"
         self.results[key] = self.results.get(key, 0) + 1
