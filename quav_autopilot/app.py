@@ -102,6 +102,7 @@ class Autopilot:
             set_param=self.param_service.set_local, say=self.supervisor.text, armed=lambda: self.supervisor.armed,
             attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
         self._gyro_off = self._accel_off = (0.0, 0.0, 0.0)
+        self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
         self._take_imu_offsets()
         self._aux_due = 0.0
 
@@ -128,6 +129,7 @@ class Autopilot:
             if mid == MSG_ID_HIL_SENSOR:
                 hs = decode(mid, frame.payload)
                 sample_us = hs.time_usec
+                self._last_imu = hs
                 if self.calibration.active:
                     self._calibration_sample(hs)
                 if self.inertial is not None:
@@ -169,6 +171,12 @@ class Autopilot:
         self.calibration.sample(hs.time_usec * 1e-6,
                                 (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
                                 (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
+
+    def _calibrated_imu(self, hs) -> tuple:
+        (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off
+        return (hs.time_usec, (hs.xacc - ax, hs.yacc - ay, hs.zacc - az), (hs.xgyro - gx, hs.ygyro - gy, hs.zgyro - gz),
+                (hs.xmag, hs.ymag, hs.zmag), hs.abs_pressure, hs.diff_pressure, hs.pressure_alt, hs.temperature,
+                hs.fields_updated)
 
     def _take_imu_offsets(self) -> None:
         self._gyro_off = tuple(self.cfg.imu["gyro_offset"])
@@ -325,6 +333,8 @@ class Autopilot:
             c = self.controller
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)
+            if self._last_imu is not None and self.gcs is not None and hasattr(self.gcs, "outputs"):
+                self.gcs.outputs.imu = self._calibrated_imu(self._last_imu)
             if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
                 self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p,
                                         c.outer.error, c.f_hat, c.tau_hat, self.supervisor.progress(now))

@@ -68,7 +68,7 @@ HEARTBEAT 1 Hz, SYS_STATUS 1 Hz, ATTITUDE 50 Hz, LOCAL_POSITION_NED 50 Hz, GLOBA
 EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, HOME_POSITION 0.5 Hz, and (streams.py) VFR_HUD 4 Hz,
 GPS_RAW_INT 5 Hz, ATTITUDE_QUATERNION 10 Hz, NAV_CONTROLLER_OUTPUT 2 Hz, SERVO_OUTPUT_RAW 5 Hz,
 BATTERY_STATUS 1 Hz, ALTITUDE 5 Hz, SYSTEM_TIME 1 Hz, TIMESYNC 0.2 Hz, DEBUG_VECT 5 Hz (POS_ERR, F_HAT,
-TAU_HAT, PROGRESS together). Supervisor events go out as they
+TAU_HAT, PROGRESS together), HIGHRES_IMU off (the calibrated IMU, on request). Supervisor events go out as they
 happen: texts as STATUSTEXT, reached items as MISSION_ITEM_REACHED, current-item, mission-state and plan
 changes as MISSION_CURRENT, mode and arming changes as an extra HEARTBEAT, landed-state changes as an extra
 EXTENDED_SYS_STATE. Streams run on fixed grids of integer microseconds (`RateGroup`), so they never drift.

@@ -1,6 +1,7 @@
 """Builders of the telemetry a ground station expects beyond the basics (GcsLink registers them as
 streams): VFR_HUD, GPS_RAW_INT, ATTITUDE_QUATERNION, NAV_CONTROLLER_OUTPUT, SERVO_OUTPUT_RAW,
-BATTERY_STATUS, ALTITUDE, SYSTEM_TIME, TIMESYNC. Pure functions of the state, the controller's outputs
+BATTERY_STATUS, ALTITUDE, SYSTEM_TIME, TIMESYNC, DEBUG_VECT and HIGHRES_IMU (off unless requested, as on PX4's
+normal link). Pure functions of the state, the controller's outputs
 and the home point; each returns one pymavlink message, or None while its inputs are missing.
 
 GPS_RAW_INT reports the estimate as a 3D fix (the state comes from mocap in SITL: accuracies are the
@@ -22,13 +23,15 @@ MSG_SERVO_OUTPUT_RAW = 36
 MSG_NAV_CONTROLLER_OUTPUT = 62
 MSG_VFR_HUD = 74
 MSG_TIMESYNC = 111
+MSG_HIGHRES_IMU = 105
 MSG_ALTITUDE = 141
 MSG_BATTERY_STATUS = 147
 MSG_DEBUG_VECT = 250
 
 DEFAULT_RATES_HZ = {MSG_VFR_HUD: 4.0, MSG_GPS_RAW_INT: 5.0, MSG_ATTITUDE_QUATERNION: 10.0,
                     MSG_NAV_CONTROLLER_OUTPUT: 2.0, MSG_SERVO_OUTPUT_RAW: 5.0, MSG_BATTERY_STATUS: 1.0,
-                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2, MSG_DEBUG_VECT: 5.0}
+                    MSG_ALTITUDE: 5.0, MSG_SYSTEM_TIME: 1.0, MSG_TIMESYNC: 0.2, MSG_DEBUG_VECT: 5.0,
+                    MSG_HIGHRES_IMU: 0.0}
 
 #: DEBUG_VECT names, sent together at the stream's rate: the tracking error, the estimated external
 #: force and torque, and the plan's progress (elapsed s, duration s, fraction)
@@ -57,6 +60,9 @@ class Outputs:
     tau_hat: tuple = (0.0, 0.0, 0.0)
     progress: tuple = (0.0, 0.0, 0.0)      # elapsed [s], duration [s], fraction of the plan in force
     battery: object = None
+    #: the latest IMU sample with the calibration offsets applied: (time_usec, accel, gyro, mag,
+    #: abs_pressure [hPa], diff_pressure, pressure_alt [m], temperature [degC], fields_updated)
+    imu: tuple | None = None
     valid: bool = False
     extra: dict = field(default_factory=dict)
 
@@ -150,7 +156,16 @@ def debug_vect(mav, now: float, s, out: Outputs, home_lla, home_ned):
     return [mav.debug_vect_encode(name.encode(), t_us, *(float(c) for c in values[name])) for name in DEBUG_VECTS]
 
 
+def highres_imu(mav, now: float, s, out: Outputs, home_lla, home_ned):
+    """The vehicle's calibrated IMU (what the IMU-aided state source uses), stamped with its sample time."""
+    imu = out.imu
+    if imu is None:
+        return None
+    t_us, acc, gyro, mag, p_abs, p_diff, p_alt, temp, fields = imu
+    return mav.highres_imu_encode(t_us, *acc, *gyro, *mag, p_abs, p_diff, p_alt, temp, fields & 0x1FFF)
+
+
 BUILDERS = {MSG_VFR_HUD: vfr_hud, MSG_GPS_RAW_INT: gps_raw_int, MSG_ATTITUDE_QUATERNION: attitude_quaternion,
             MSG_NAV_CONTROLLER_OUTPUT: nav_controller_output, MSG_SERVO_OUTPUT_RAW: servo_output_raw,
             MSG_BATTERY_STATUS: battery_status, MSG_ALTITUDE: altitude, MSG_SYSTEM_TIME: system_time,
-            MSG_TIMESYNC: timesync, MSG_DEBUG_VECT: debug_vect}
+            MSG_TIMESYNC: timesync, MSG_DEBUG_VECT: debug_vect, MSG_HIGHRES_IMU: highres_imu}

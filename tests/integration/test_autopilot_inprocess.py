@@ -618,10 +618,25 @@ def test_imu_calibration_measures_the_plants_biases_and_the_imu_source_then_flie
         assert sim.run(5.0, until=lambda: acks()[-1].result != 5)
         return acks()
 
+    def imu_mean(sim: InProcessSitl, seconds: float = 0.5):
+        """Mean (accel, gyro) of the vehicle's HIGHRES_IMU over `seconds` (enabled at 100 Hz)."""
+        mark = len(sim.rx)
+        sim.run(seconds)
+        got = [m for m in sim.rx[mark:] if m.get_type() == "HIGHRES_IMU"]
+        assert len(got) >= 0.8 * seconds * 100, len(got)
+        mean = lambda names: [sum(getattr(m, n) for m in got) / len(got) for n in names]  # noqa: E731
+        return mean(("xacc", "yacc", "zacc")), mean(("xgyro", "ygyro", "zgyro"))
+
     sim = vehicle(biased=True)
+    assert sim.command(MAV_CMD_SET_MESSAGE_INTERVAL, 105, 10000).result == 0          # HIGHRES_IMU
+    acc, gyro = imu_mean(sim)                                # the biases show, uncalibrated
+    assert gyro == pytest.approx(gyro_bias, abs=3e-3) and acc[0] == pytest.approx(accel_bias[0], abs=0.03)
     mark = len(sim.rx)
     gyro_acks = calibrate(sim, 1.0)
-    assert [a.result for a in gyro_acks] == [5, 5, 5, 5, 0] and gyro_acks[-1].progress == 100
+    # IN_PROGRESS at once and every 0.5 s of the 2 s run (progress rising), then ACCEPTED
+    assert {a.result for a in gyro_acks[:-1]} == {5} and 5 <= len(gyro_acks) <= 6, gyro_acks
+    assert [a.progress for a in gyro_acks] == sorted(a.progress for a in gyro_acks)
+    assert (gyro_acks[-1].result, gyro_acks[-1].progress) == (0, 100)
     accel_acks = calibrate(sim, 0, 0, 0, 0, 4.0)
     assert accel_acks[-1].result == 0
     values = sim.ap.params.values
@@ -633,6 +648,8 @@ def test_imu_calibration_measures_the_plants_biases_and_the_imu_source_then_flie
     texts = sim.texts()
     assert "[cal] calibration done: gyro" in texts and "[cal] calibration done: accel" in texts
     sim.run(5.0)                       # the estimate settles onto the corrected accelerometer
+    acc, gyro = imu_mean(sim)          # and the vehicle's IMU now reads a still vehicle
+    assert gyro == pytest.approx((0.0, 0.0, 0.0), abs=3e-3) and acc == pytest.approx((0.0, 0.0, -9.81), abs=0.03)
     calibrated = hover_error(sim)
 
     clean = hover_error(vehicle(biased=False))

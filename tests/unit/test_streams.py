@@ -79,10 +79,22 @@ def test_battery_drains_with_rotor_power_and_reports_it():
     assert sys_status.voltage_battery == round(b.voltage_v * 1000) and sys_status.battery_remaining == st.battery_remaining
 
 
+def test_highres_imu_is_off_by_default_and_reports_the_calibrated_sample():
+    link = link_with_state()
+    assert link.interval_us("HIGHRES_IMU") is None              # off unless requested, as on PX4
+    assert one(link, "HIGHRES_IMU") is None                     # no IMU sample yet
+    link.outputs.imu = (1_234_000, (0.1, 0.2, -9.7), (0.01, 0.02, 0.03), (0.2, 0.0, 0.4), 1013.0, 0.0, 12.0,
+                        25.0, 0xFFFF)
+    m = mavlink.MAVLink(None).decode(bytearray(link.encode(one(link, "HIGHRES_IMU"))))
+    assert m.time_usec == 1_234_000 and (m.xacc, m.zacc, m.zgyro) == pytest.approx((0.1, -9.7, 0.03))
+    assert (m.abs_pressure, m.pressure_alt, m.temperature) == pytest.approx((1013.0, 12.0, 25.0))
+    assert m.fields_updated == 0x1FFF                           # only the defined bits
+
+
 def test_every_stream_rate_is_settable():
     link = link_with_state()
     for name in ("VFR_HUD", "GPS_RAW_INT", "ATTITUDE_QUATERNION", "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW",
-                 "BATTERY_STATUS", "ALTITUDE", "SYSTEM_TIME", "TIMESYNC"):
+                 "BATTERY_STATUS", "ALTITUDE", "SYSTEM_TIME", "TIMESYNC", "HIGHRES_IMU"):
         assert link.set_interval(name, 100_000) and link.interval_us(name) == 100_000
         assert link.set_interval(name, -1) and link.interval_us(name) is None
 
