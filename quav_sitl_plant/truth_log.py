@@ -35,7 +35,9 @@ class TruthRecorder:
             self._ground = plant.on_ground
         if plant.held != self._held:
             if self._held is not None and not plant.held:
-                self.event(t, "release")
+                # stamped when it took effect (the step it was released at), not when it was seen
+                released = plant.release_time
+                self.event(t if released is None else released, "release")
             self._held = plant.held
 
     def event(self, t: float, kind: str, **detail) -> None:

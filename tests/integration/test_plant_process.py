@@ -199,7 +199,7 @@ def test_lockstep_held_start_release_and_hover(tmp_path):
     kinds = [m["kind"] for _, m in log.messages("/plant/events")]
     assert kinds[:1] == ["link_up"] and "release" in kinds and "armed" in kinds and "auto" in kinds
     rel = [tt for tt, m in log.messages("/plant/events") if m["kind"] == "release"][0]
-    assert 0.1 <= rel <= 0.1011
+    assert 0.1 <= rel <= 0.1001 and rel == log.metadata_json("plant.stats")["release_s"]    # the very step
     assert log.metadata_json("plant.stats")["steps"] == 500
 
 
