@@ -30,6 +30,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 from quav_config import ConfigError
 
@@ -56,54 +57,32 @@ def _host_port(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", p
 
 
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 and finite, got {text!r}")
-    return v
+def _checked(parse: Callable[[str], Any], not_parsed: str, ok: Callable[[Any], bool], not_ok: str):
+    """An argparse `type`: parse(text), then ok(value); the messages may name {text!r} and {v}."""
+    def convert(text: str):
+        try:
+            v = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(not_parsed.format(text=text)) from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(not_ok.format(text=text, v=v))
+        return v
+    return convert
 
 
-def _altitude(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"altitude must be a number of metres, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"altitude must be > 0 m and finite, got {text!r}")
-    return v
+def _positive(v: float) -> bool:
+    return math.isfinite(v) and v > 0
 
 
-def _item_index(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"item must be a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"item must be >= 0, got {v}")
-    return v
-
-
-def _instance(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"instance must be a whole number, got {text!r}") from None
-    if not 0 <= v <= 254:
-        raise argparse.ArgumentTypeError(f"instance must be 0..254, got {v}")
-    return v
-
-
-def _sysid(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"system id must be a whole number, got {text!r}") from None
-    if not 1 <= v <= 255:
-        raise argparse.ArgumentTypeError(f"system id must be 1..255, got {v}")
-    return v
+_seconds = _checked(float, "expected seconds, got {text!r}", _positive, "must be > 0 and finite, got {text!r}")
+_altitude = _checked(float, "altitude must be a number of metres, got {text!r}", _positive,
+                     "altitude must be > 0 m and finite, got {text!r}")
+_item_index = _checked(int, "item must be a whole number, got {text!r}", lambda v: v >= 0,
+                       "item must be >= 0, got {v}")
+_instance = _checked(int, "instance must be a whole number, got {text!r}", lambda v: 0 <= v <= 254,
+                     "instance must be 0..254, got {v}")
+_sysid = _checked(int, "system id must be a whole number, got {text!r}", lambda v: 1 <= v <= 255,
+                  "system id must be 1..255, got {v}")
 
 
 def build_parser() -> argparse.ArgumentParser:
