@@ -25,6 +25,7 @@ import importlib.util
 import math
 import struct
 import time
+from contextlib import contextmanager
 
 import pytest
 
@@ -174,6 +175,21 @@ class Session:
         assert system.autopilot_type() == Autopilot.PX4, system.autopilot_type()
         assert system.vehicle_type() == Vehicle.MULTICOPTER, system.vehicle_type()
         return system
+
+
+@contextmanager
+def mavsdk_vehicle(sitl):
+    """A ground-start SITL at real time, our connection to it and a MAVSDK session on its other
+    telemetry port, the autopilot discovered: (v, session, system)."""
+    mav_port, my_port = free_port("udp"), free_port("udp")
+    vehicle = sitl(scenario="ground", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl")
+    with vehicle.connection(my_port) as v:
+        assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
+        ses = Session(v, mav_port)
+        try:
+            yield v, ses, ses.discover()
+        finally:
+            ses.close()
 
 
 def test_mavsdk_discovers_uploads_arms_takes_off_flies_the_mission_and_lands(sitl, capsys):
@@ -364,61 +380,53 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
     takeoff after set_takeoff_altitude(1.5) must climb to 1.5 m. Before the flight, MAVSDK's
     Calibration.calibrate_gyro runs the vehicle's long-running PREFLIGHT_CALIBRATION: progress (from the
     IN_PROGRESS acks and PX4's "[cal]" texts) and then SUCCESS."""
-    mav_port, my_port = free_port("udp"), free_port("udp")
-    vehicle = sitl(scenario="ground", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl")
-    with vehicle.connection(my_port) as v:
-        assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
-        ses = Session(v, mav_port)
-        try:
-            system = ses.discover()
-            action, telemetry = Action(system), Telemetry(system)
-            rec = ses.rec = Recorder(telemetry)
-            tko, rtl = v.read_param("MIS_TAKEOFF_ALT"), v.read_param("RTL_RETURN_ALT")
-            assert tko is not None and rtl is not None
-            problems = []
+    with mavsdk_vehicle(sitl) as (v, ses, system):
+        action, telemetry = Action(system), Telemetry(system)
+        rec = ses.rec = Recorder(telemetry)
+        tko, rtl = v.read_param("MIS_TAKEOFF_ALT"), v.read_param("RTL_RETURN_ALT")
+        assert tko is not None and rtl is not None
+        problems = []
 
-            for what, start, want in (("get_takeoff_altitude", action.get_takeoff_altitude_async, tko),
-                                      ("get_return_to_launch_altitude",
-                                       action.get_return_to_launch_altitude_async, rtl)):
-                result, value = ses.call(start, what, wall_s=15.0)
-                if result != ActionResult.SUCCESS or abs(value - want.value) > 1e-4:
-                    problems.append(f"Action.{what}() -> {result.name} {value:g}; the vehicle's value is "
-                                    f"{want.name} = {want.value:g}")
-            # ---- a long-running command: gyro calibration (IN_PROGRESS acks and PX4's [cal] texts)
-            from mavsdk.plugins.calibration.calibration import Calibration, CalibrationResult
-            cal = Calibration(system)
-            answers: list = []
-            cal.calibrate_gyro_async(lambda r, p, _: answers.append((r, p.progress if p.has_progress else None)))
-            ses.until(lambda: answers and answers[-1][0] != CalibrationResult.NEXT, 20.0,
-                      f"MAVSDK: gyro calibration did not end ({answers})")
-            steps = [pr for r, pr in answers[:-1]]
-            assert answers[-1][0] == CalibrationResult.SUCCESS, answers
-            assert all(r == CalibrationResult.NEXT for r, _ in answers[:-1]) and len(steps) >= 4, answers
-            shown = [x for x in steps if x is not None]
-            assert shown == sorted(shown) and shown[-1] >= 0.9, answers    # MAVSDK's progress is 0..1
-            assert any(t == "[cal] calibration done: gyro" for _, _, t in v.texts)
-            offsets = [v.read_param(f"CAL_GYRO0_{a}OFF").value for a in "XYZ"]
-            assert max(abs(x) for x in offsets) < 1e-3, offsets      # the default plant's gyro has no bias
+        for what, start, want in (("get_takeoff_altitude", action.get_takeoff_altitude_async, tko),
+                                  ("get_return_to_launch_altitude",
+                                   action.get_return_to_launch_altitude_async, rtl)):
+            result, value = ses.call(start, what, wall_s=15.0)
+            if result != ActionResult.SUCCESS or abs(value - want.value) > 1e-4:
+                problems.append(f"Action.{what}() -> {result.name} {value:g}; the vehicle's value is "
+                                f"{want.name} = {want.value:g}")
+        # ---- a long-running command: gyro calibration (IN_PROGRESS acks and PX4's [cal] texts)
+        from mavsdk.plugins.calibration.calibration import Calibration, CalibrationResult
+        cal = Calibration(system)
+        answers: list = []
+        cal.calibrate_gyro_async(lambda r, p, _: answers.append((r, p.progress if p.has_progress else None)))
+        ses.until(lambda: answers and answers[-1][0] != CalibrationResult.NEXT, 20.0,
+                  f"MAVSDK: gyro calibration did not end ({answers})")
+        steps = [pr for r, pr in answers[:-1]]
+        assert answers[-1][0] == CalibrationResult.SUCCESS, answers
+        assert all(r == CalibrationResult.NEXT for r, _ in answers[:-1]) and len(steps) >= 4, answers
+        shown = [x for x in steps if x is not None]
+        assert shown == sorted(shown) and shown[-1] >= 0.9, answers    # MAVSDK's progress is 0..1
+        assert any(t == "[cal] calibration done: gyro" for _, _, t in v.texts)
+        offsets = [v.read_param(f"CAL_GYRO0_{a}OFF").value for a in "XYZ"]
+        assert max(abs(x) for x in offsets) < 1e-3, offsets      # the default plant's gyro has no bias
 
-            new_alt = 1.5
-            (result,) = ses.call(lambda cb: action.set_takeoff_altitude_async(new_alt, cb),
-                                 "set_takeoff_altitude", wall_s=15.0)
-            if result != ActionResult.SUCCESS:
-                problems.append(f"Action.set_takeoff_altitude({new_alt}) -> {result.name}")
-            else:
-                ses.until(lambda: rec.health is not None and rec.health.is_armable, 10.0, "not armable")
-                assert ses.call(action.arm_async, "arm") == (ActionResult.SUCCESS,)
-                assert ses.call(action.takeoff_async, "takeoff") == (ActionResult.SUCCESS,)
-                ses.until(lambda: FlightMode.TAKEOFF in rec.modes, 5.0, "MAVSDK: no TAKEOFF mode")
-                ses.until(lambda: rec.last("modes") == FlightMode.HOLD, 20.0, "MAVSDK: takeoff did not end")
-                alt = -v.latest["LOCAL_POSITION_NED"].z
-                if abs(alt - new_alt) > 0.1:
-                    problems.append(f"after set_takeoff_altitude({new_alt}) the takeoff climbed to {alt:.2f} m")
-            assert not problems, ("MAVSDK's takeoff/RTL altitude API does not work on this vehicle:\n  "
-                                  + "\n  ".join(problems)
-                                  + f"\n  (the vehicle's texts to MAVSDK: {sorted(set(rec.texts))})")
-        finally:
-            ses.close()
+        new_alt = 1.5
+        (result,) = ses.call(lambda cb: action.set_takeoff_altitude_async(new_alt, cb),
+                             "set_takeoff_altitude", wall_s=15.0)
+        if result != ActionResult.SUCCESS:
+            problems.append(f"Action.set_takeoff_altitude({new_alt}) -> {result.name}")
+        else:
+            ses.until(lambda: rec.health is not None and rec.health.is_armable, 10.0, "not armable")
+            assert ses.call(action.arm_async, "arm") == (ActionResult.SUCCESS,)
+            assert ses.call(action.takeoff_async, "takeoff") == (ActionResult.SUCCESS,)
+            ses.until(lambda: FlightMode.TAKEOFF in rec.modes, 5.0, "MAVSDK: no TAKEOFF mode")
+            ses.until(lambda: rec.last("modes") == FlightMode.HOLD, 20.0, "MAVSDK: takeoff did not end")
+            alt = -v.latest["LOCAL_POSITION_NED"].z
+            if abs(alt - new_alt) > 0.1:
+                problems.append(f"after set_takeoff_altitude({new_alt}) the takeoff climbed to {alt:.2f} m")
+        assert not problems, ("MAVSDK's takeoff/RTL altitude API does not work on this vehicle:\n  "
+                              + "\n  ".join(problems)
+                              + f"\n  (the vehicle's texts to MAVSDK: {sorted(set(rec.texts))})")
 
 
 def test_mavsdk_gets_the_gps_global_origin(sitl):
@@ -428,24 +436,16 @@ def test_mavsdk_gets_the_gps_global_origin(sitl):
     from quav_autopilot.link.gcs import ned_to_lla
     from mavsdk.plugins.telemetry.telemetry import TelemetryResult
 
-    mav_port, my_port = free_port("udp"), free_port("udp")
-    vehicle = sitl(scenario="ground", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl")
-    with vehicle.connection(my_port) as v:
-        assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
-        ses = Session(v, mav_port)
-        try:
-            system = ses.discover()
-            telemetry = Telemetry(system)
-            ses.until(lambda: "HOME_POSITION" in v.latest, 10.0, "no HOME_POSITION")
-            hp = v.latest["HOME_POSITION"]
-            lat, lon, alt = ned_to_lla((hp.latitude * 1e-7, hp.longitude * 1e-7, hp.altitude * 1e-3),
-                                       (hp.x, hp.y, hp.z), (0.0, 0.0, 0.0))
-            result, origin = ses.call(telemetry.get_gps_global_origin_async, "get_gps_global_origin", 15.0)
-            assert result == TelemetryResult.SUCCESS, (
-                f"Telemetry.get_gps_global_origin() -> {result.name}: MAVSDK asked for GPS_GLOBAL_ORIGIN "
-                f"(REQUEST_MESSAGE 512, param1 49) and got no such message (PX4 sends it); expected "
-                f"lat {lat:.7f}, lon {lon:.7f}, alt {alt:.2f} m")
-            assert abs(origin.latitude_deg - lat) < 2e-7 and abs(origin.longitude_deg - lon) < 2e-7, origin
-            assert abs(origin.altitude_m - alt) < 0.01, origin
-        finally:
-            ses.close()
+    with mavsdk_vehicle(sitl) as (v, ses, system):
+        telemetry = Telemetry(system)
+        ses.until(lambda: "HOME_POSITION" in v.latest, 10.0, "no HOME_POSITION")
+        hp = v.latest["HOME_POSITION"]
+        lat, lon, alt = ned_to_lla((hp.latitude * 1e-7, hp.longitude * 1e-7, hp.altitude * 1e-3),
+                                   (hp.x, hp.y, hp.z), (0.0, 0.0, 0.0))
+        result, origin = ses.call(telemetry.get_gps_global_origin_async, "get_gps_global_origin", 15.0)
+        assert result == TelemetryResult.SUCCESS, (
+            f"Telemetry.get_gps_global_origin() -> {result.name}: MAVSDK asked for GPS_GLOBAL_ORIGIN "
+            f"(REQUEST_MESSAGE 512, param1 49) and got no such message (PX4 sends it); expected "
+            f"lat {lat:.7f}, lon {lon:.7f}, alt {alt:.2f} m")
+        assert abs(origin.latitude_deg - lat) < 2e-7 and abs(origin.longitude_deg - lon) < 2e-7, origin
+        assert abs(origin.altitude_m - alt) < 0.01, origin
