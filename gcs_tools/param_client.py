@@ -12,9 +12,11 @@ import math
 import struct
 from dataclasses import dataclass
 
+from quav_autopilot.params.wire import bits_int, int_bits, param_set_message, value_bits
+
 __all__ = ["ParamClient", "ParamValue", "INT32", "REAL32"]
 
-INT32, REAL32 = 6, 9
+UINT32, INT32, REAL32 = 5, 6, 9      # MAV_PARAM_TYPE (UINT32: only _HASH_CHECK here)
 
 
 @dataclass(frozen=True)
@@ -29,8 +31,8 @@ class ParamValue:
 def decode_value(m) -> ParamValue:
     name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
     name = name.split("\x00", 1)[0]
-    if m.param_type == INT32:
-        value: float | int = struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+    if m.param_type in (INT32, UINT32):     # the bits themselves (params/wire.py says why not the float)
+        value: float | int = bits_int(value_bits(m), unsigned=m.param_type == UINT32)
     else:
         value = m.param_value
     return ParamValue(name, value, m.param_type, m.param_index, m.param_count)
@@ -40,10 +42,8 @@ def encode_set(mav, target: tuple[int, int], name: str, value: float, ptype: int
     if ptype == INT32:
         if value != int(value):
             raise ValueError(f"{name} is an integer parameter, got {value!r}")
-        wire = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-    else:
-        wire = float(value)
-    return mav.param_set_encode(target[0], target[1], name.encode(), wire, ptype)
+        return param_set_message(target, name, int_bits(int(value)), ptype)
+    return mav.param_set_encode(target[0], target[1], name.encode(), float(value), ptype)
 
 
 class ParamClient:

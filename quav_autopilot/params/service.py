@@ -6,6 +6,12 @@
 - PARAM_SET: checked (name, type, range, armed state, the configuration schema), applied through
   `on_change` (the autopilot: next control step), then PARAM_VALUE is broadcast with the value in force -
   the old one when refused, with a STATUSTEXT saying why.
+- _HASH_CHECK (PX4's parameter-cache check, which QGroundControl uses): a PARAM_REQUEST_READ of that name
+  is answered with PARAM_VALUE "_HASH_CHECK" (UINT32, index -1) carrying the CRC32 (no pre- or
+  post-inversion) over every parameter sorted by name: its name's bytes, then its value's 4 bytes
+  (the float, or the int32), as PX4 computes it and as QGC computes it over its cache. A GCS whose cache
+  matches sends PARAM_SET "_HASH_CHECK" and loads the cache: that stops a list in progress, silently.
+  It is not one of the parameters (not listed, not counted).
 - MAV_CMD_PREFLIGHT_STORAGE (through GcsLink, `storage`): 0 reads `storage_path` (all or nothing),
   1 writes it, 2 resets every parameter to the value the vehicle started with (disarmed only).
 
@@ -18,25 +24,26 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 from typing import Any, Callable
 
 from .definitions import ParamDef
 from .store import ParamStore
+from .wire import bits_int, float_bits, int_bits, param_value_message, value_bits
 
-__all__ = ["ParamService", "MAV_PARAM_TYPE_INT32", "MAV_PARAM_TYPE_REAL32", "int_to_wire", "wire_to_int"]
+__all__ = ["ParamService", "MAV_PARAM_TYPE_INT32", "MAV_PARAM_TYPE_REAL32", "HASH_PARAM", "crc32_raw"]
 
+MAV_PARAM_TYPE_UINT32 = 5
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
+HASH_PARAM = "_HASH_CHECK"
 _TYPES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
 
 
-def int_to_wire(v: int) -> float:
-    """An INT32 value's bits as the float PARAM_VALUE carries (byte-wise encoding)."""
-    return struct.unpack("<f", struct.pack("<i", int(v)))[0]
-
-
-def wire_to_int(f: float) -> int:
-    return struct.unpack("<i", struct.pack("<f", f))[0]
+def crc32_raw(data: bytes, state: int = 0) -> int:
+    """CRC-32 (reflected, 0xEDB88320) continuing from `state` with no pre- or post-inversion, as PX4's
+    crc32part and QGC's QGC::crc32: zlib's CRC with its inversions undone."""
+    return zlib.crc32(data, state ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
 def _name(raw: Any) -> str:
@@ -63,24 +70,39 @@ class ParamService:
         self.sets_accepted = 0
         self.sets_refused = 0
         self.unknown = 0
+        self.hash_requests = 0
+        self.cache_hits = 0
 
     # ------------------------------------------------------------------ encoding
 
     def value_message(self, index: int):
         d = self.store.defs[index]
-        v = self.store.values[d.name]
-        if d.type == "int":
-            wire, ptype = int_to_wire(v), MAV_PARAM_TYPE_INT32
-        else:
-            wire, ptype = float(v), MAV_PARAM_TYPE_REAL32
-        return self.mav.param_value_encode(d.name.encode(), wire, ptype, len(self.store), index)
+        ptype = MAV_PARAM_TYPE_INT32 if d.type == "int" else MAV_PARAM_TYPE_REAL32
+        return param_value_message(d.name, self.value_bytes(d.name), ptype, len(self.store), index)
 
-    def _decode_set(self, d: ParamDef, value: float, ptype: int) -> float:
-        if d.type != "int":
+    def value_bytes(self, name: str) -> bytes:
+        """A parameter's value as its 4 wire bytes (little-endian int32 or float32)."""
+        d = self.store.by_name[name]
+        v = self.store.values[name]
+        return int_bits(v) if d.type == "int" else float_bits(float(v))
+
+    def param_hash(self) -> int:
+        """The _HASH_CHECK value: see the module doc."""
+        h = 0
+        for name in sorted(self.store.by_name):
+            h = crc32_raw(self.value_bytes(name), crc32_raw(name.encode("ascii"), h))
+        return h
+
+    def _hash_message(self):
+        return param_value_message(HASH_PARAM, int_bits(self.param_hash()), MAV_PARAM_TYPE_UINT32,
+                                   len(self.store), 0xFFFF)     # index -1 as the uint16 field carries it
+
+    def _decode_set(self, d: ParamDef, raw: bytes, ptype: int) -> float:
+        """The value a PARAM_SET means, from its 4 value bytes (wire.py says why not from the float)."""
+        value = struct.unpack("<f", raw)[0]
+        if d.type != "int" or ptype == MAV_PARAM_TYPE_REAL32:
             return value
-        if ptype == MAV_PARAM_TYPE_REAL32:
-            return value
-        bits = wire_to_int(value)
+        bits = bits_int(raw)
         in_range = (d.lo is None or bits >= d.lo) and (d.hi is None or bits <= d.hi)
         if not in_range and math.isfinite(value) and value == int(value):
             return value                # a C-casting GCS
@@ -102,16 +124,24 @@ class ParamService:
                     return []
                 return [self.value_message(msg.param_index)]
             name = _name(msg.param_id)
+            if name == HASH_PARAM:
+                self.hash_requests += 1
+                return [self._hash_message()]
             if name not in store.by_name:
                 self.unknown += 1
                 self.say(f"param: unknown {name!r}", 4)
                 return []
             return [self.value_message(store.index(name))]
         if kind == "PARAM_SET":
-            return self._set(_name(msg.param_id), msg.param_value, msg.param_type, now)
+            name = _name(msg.param_id)
+            if name == HASH_PARAM:          # the GCS loads its cache: no more of the list
+                self.cache_hits += 1
+                self._pending = []
+                return []
+            return self._set(name, value_bits(msg), msg.param_type, now)
         return []
 
-    def _set(self, name: str, wire: float, ptype: int, now: float) -> list:
+    def _set(self, name: str, raw: bytes, ptype: int, now: float) -> list:
         store = self.store
         d = store.by_name.get(name)
         if d is None:
@@ -119,7 +149,7 @@ class ParamService:
             self.sets_refused += 1
             self.say(f"param set refused: unknown parameter {name!r}", 4)
             return []
-        refused = self._apply(d, self._decode_set(d, wire, ptype), now)
+        refused = self._apply(d, self._decode_set(d, raw, ptype), now)
         if refused is not None:
             self.say(f"param set refused: {refused[0]}", refused[1])
         return [self.value_message(store.index(name))]
@@ -203,4 +233,5 @@ class ParamService:
 
     def stats(self) -> dict:
         return {"count": len(self.store), "sets_accepted": self.sets_accepted,
-                "sets_refused": self.sets_refused, "unknown": self.unknown, "changes": self.store.changes}
+                "sets_refused": self.sets_refused, "unknown": self.unknown, "changes": self.store.changes,
+                "hash_requests": self.hash_requests, "cache_hits": self.cache_hits}

@@ -2,12 +2,15 @@
 
 QGC (InitialConnectStateMachine) asks, in order: AUTOPILOT_VERSION (REQUEST_MESSAGE 148), component
 metadata and the standard modes (REQUEST_MESSAGE 397 / 435: answering UNSUPPORTED lets it move on),
-the whole parameter list, the mission, then the fence and the rally points (asked because
+the whole parameter list (and, for PX4, the _HASH_CHECK of its parameter cache), the mission, then
+the fence and the rally points (asked because
 AUTOPILOT_VERSION says MISSION_FENCE / MISSION_RALLY). Each step must finish, or its progress bar
 stalls. Then it expects the usual streams, and (for ArduPilot-like vehicles) a legacy stream request
 must not be NACK-spammed. Every wait is on the vehicle's clock.
 """
 from __future__ import annotations
+
+import struct
 
 import pytest
 
@@ -20,6 +23,20 @@ pytestmark = pytest.mark.e2e
 MAV_CMD_REQUEST_MESSAGE = 512
 CAP_MISSION_INT, CAP_COMMAND_INT, CAP_PARAM_BYTEWISE = 4, 8, 16
 CAP_MAVLINK2, CAP_FENCE, CAP_RALLY = 8192, 16384, 32768
+
+
+def cache_crc(params) -> int:
+    """QGC's _tryCacheHashLoad CRC over a cached list: names sorted, each name's bytes then the value's 4
+    bytes, CRC-32 (reflected 0xEDB88320) from 0, no final inversion."""
+    crc = 0
+    for name in sorted(params):
+        p = params[name]
+        raw = struct.pack("<i", p.value) if p.type == 6 else struct.pack("<f", p.value)
+        for byte in name.encode() + raw:
+            crc ^= byte
+            for _ in range(8):
+                crc = (crc >> 1) ^ (0xEDB88320 if crc & 1 else 0)
+    return crc
 
 
 def test_qgc_connect_sequence_completes(sitl):
@@ -51,6 +68,15 @@ def test_qgc_connect_sequence_completes(sitl):
         assert set(params) == {d.name for d in load_definitions()}
         assert {p.count for p in params.values()} == {len(params)}
         assert sorted(p.index for p in params.values()) == list(range(len(params)))
+        # 3b. PX4's parameter-cache check, as QGC makes it: the vehicle's _HASH_CHECK against the CRC
+        #     QGC computes over the list it just cached; a match is answered with PARAM_SET _HASH_CHECK
+        before = len(v.texts)
+        h = v.read_param("_HASH_CHECK")
+        assert h is not None and h.type == 5 and h.index == 65535 and h.count == len(params), h
+        assert h.value == cache_crc(params)
+        v.send(v.mav.param_set_encode(1, 1, b"_HASH_CHECK", 0.0, 5))
+        v.pump(0.2)
+        assert not [t for _, sev, t in v.texts[before:] if sev <= 4], v.texts[before:]   # no warnings
 
         # 4. mission, fence, rally
         assert len(v.download_mission(0, timeout_s=10.0)) == 3

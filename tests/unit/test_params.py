@@ -11,7 +11,8 @@ from quav_autopilot.config import autopilot_config
 from quav_autopilot.control.config import controller_config, load_profile
 from quav_autopilot.params import ParamFileError, ParamService, ParamStore, load_definitions
 from quav_autopilot.params.definitions import MAX_NAME
-from quav_autopilot.params.service import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, int_to_wire, wire_to_int
+from quav_autopilot.params.service import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32
+from quav_autopilot.params.wire import bits_int, int_bits, param_set_message, value_bits
 from quav_config import ConfigError
 
 GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -163,13 +164,14 @@ class Rig:
                                 mav=mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
 
     def handle(self, msg):
+        msg = GCS.decode(bytearray(msg.pack(mavlink.MAVLink(None, 255, 190))))   # as the vehicle gets it
         out = self.svc.handle(msg, 1.0)
         # through the wire and back, as a GCS sees it
         return [GCS.decode(bytearray(m.pack(self.svc.mav))) for m in out]
 
 
 def value_of(pv):
-    return wire_to_int(pv.param_value) if pv.param_type == MAV_PARAM_TYPE_INT32 else pv.param_value
+    return bits_int(value_bits(pv)) if pv.param_type == MAV_PARAM_TYPE_INT32 else pv.param_value
 
 
 def test_request_list_streams_every_parameter_paced():
@@ -203,6 +205,64 @@ def test_read_by_name_and_index_and_unknown_ones():
     assert len(rig.texts) == 2 and rig.svc.unknown == 2
 
 
+def qgc_cache_crc(cache: dict) -> int:
+    """QGC's _tryCacheHashLoad over its cache (name -> (MAV_PARAM_TYPE, wire value)), written here bit
+    by bit: names in sorted order, each name's bytes then its value's 4 bytes, CRC-32 (reflected
+    0xEDB88320) from 0 with no final inversion."""
+    import struct
+
+    crc = 0
+    for name in sorted(cache):
+        ptype, wire = cache[name]
+        raw = struct.pack("<f", wire)          # the union's bytes, as they came in PARAM_VALUE
+        for byte in name.encode() + raw:
+            crc ^= byte
+            for _ in range(8):
+                crc = (crc >> 1) ^ (0xEDB88320 if crc & 1 else 0)
+    return crc
+
+
+@pytest.mark.parametrize("lon_e7", [-5000000, -4194305, -8388607, 85455940, -1220000000])
+def test_int_values_whose_bits_are_a_signalling_nan_cross_the_wire_unchanged(lon_e7):
+    """HOME_LON -0.5 deg is -5000000 = 0xFFB3B4C0, a signalling-NaN float pattern: through pymavlink's
+    float fields it would come back as -805696 (-0.08 deg). Set and echoed, it must stay itself."""
+    import struct
+    rig = Rig()
+    (pv,) = rig.handle(param_set_message((1, 1), "HOME_LON", int_bits(lon_e7), MAV_PARAM_TYPE_INT32))
+    assert rig.store.values["HOME_LON"] == lon_e7 and value_of(pv) == lon_e7, rig.texts
+    # and the ground tools' own encoder and decoder (quav-gcs param set / get) keep it too
+    from gcs_tools.param_client import decode_value, encode_set
+    (pv,) = rig.handle(encode_set(GCS, (1, 1), "HOME_LON", lon_e7 + 1, MAV_PARAM_TYPE_INT32))
+    assert decode_value(pv).value == lon_e7 + 1 == rig.store.values["HOME_LON"]
+    if -8388607 <= lon_e7 <= -4194305:        # the float route really would have lost it
+        lossy = struct.unpack("<i", struct.pack("<f", struct.unpack("<f", int_bits(lon_e7))[0]))[0]
+        assert lossy != lon_e7
+
+
+def test_hash_check_is_the_crc_a_gcs_computes_over_its_cached_list():
+    import struct
+
+    rig = Rig()
+    got = rig.handle(mavlink.MAVLink_param_request_list_message(1, 1))
+    while more := rig.svc.tick(1.0):
+        got += more
+    cache = {m.param_id: (m.param_type, m.param_value) for m in got}
+    assert "_HASH_CHECK" not in cache and len(cache) == len(rig.store)      # not one of the parameters
+    (h,) = rig.handle(mavlink.MAVLink_param_request_read_message(1, 1, b"_HASH_CHECK", -1))
+    assert (h.param_id, h.param_type, h.param_index, h.param_count) == ("_HASH_CHECK", 5, 65535, len(rig.store))
+    vehicle_hash = struct.unpack("<I", struct.pack("<f", h.param_value))[0]
+    assert vehicle_hash == qgc_cache_crc(cache) == rig.svc.param_hash() and vehicle_hash != 0
+    assert rig.texts == []                                                  # no "unknown parameter"
+    # any change of any value changes it: the cache no longer matches
+    rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_R", 151.0, MAV_PARAM_TYPE_REAL32))
+    assert rig.svc.param_hash() != vehicle_hash
+    # a GCS that loads its cache says so with a PARAM_SET of _HASH_CHECK: the list stops, silently
+    first = rig.handle(mavlink.MAVLink_param_request_list_message(1, 1))
+    assert len(first) == rig.svc.per_tick
+    assert rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"_HASH_CHECK", h.param_value, 5)) == []
+    assert rig.svc.tick(1.0) == [] and rig.texts == [] and rig.svc.stats()["cache_hits"] == 1
+
+
 def test_set_is_applied_and_answered_with_the_value_in_force():
     rig = Rig()
     (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"ISMC_ATT_K1_P", 150.0, MAV_PARAM_TYPE_REAL32))
@@ -216,10 +276,8 @@ def test_set_is_applied_and_answered_with_the_value_in_force():
 
 
 def test_int_parameters_travel_bytewise_and_c_cast_sets_are_understood():
-    assert wire_to_int(int_to_wire(473977420)) == 473977420
-    assert wire_to_int(int_to_wire(-1220000000)) == -1220000000
     rig = Rig()
-    (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"EST_ORDER", int_to_wire(2), MAV_PARAM_TYPE_INT32))
+    (pv,) = rig.handle(param_set_message((1, 1), "EST_ORDER", int_bits(2), MAV_PARAM_TYPE_INT32))
     assert value_of(pv) == 2 and rig.store.values["EST_ORDER"] == 2
     (pv,) = rig.handle(mavlink.MAVLink_param_set_message(1, 1, b"EST_ORDER", 3.0, MAV_PARAM_TYPE_INT32))
     assert value_of(pv) == 3                          # 3.0's bits are out of range: C-cast
