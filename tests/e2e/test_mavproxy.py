@@ -175,8 +175,9 @@ def test_mavproxy_uploads_arms_and_starts_the_paper_mission(mavproxy_installed, 
 
 
 def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, processes, tmp_path):
-    """`long DO_SET_MODE 29 4 3` (AUTO.LOITER = our HOLD) 2 s into the first helix: the vehicle must
-    stop and stay near where it was (here: within 0.1 m for 2 s of vehicle time)."""
+    """`mode LOITER` (AUTO.LOITER = our HOLD) by name 2 s into the first helix, through
+    gcs_tools.mavproxy_px4modes (MAVProxy's own `mode` cannot send PX4 modes): the vehicle must stop and
+    stay near where it was (here: within 0.1 m for 2 s of vehicle time); then `mode MISSION` resumes."""
     wpl = tmp_path / "paper.txt"
     assert cli.main(["mission", "export", "paper", "-o", str(wpl)]) == 0
     mav_port, my_port = free_port("udp"), free_port("udp")
@@ -184,7 +185,8 @@ def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, p
     with vehicle.connection(my_port) as v:
         assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
         mav = processes("mavproxy", mavproxy_argv() + [
-            f"--master=udpin:127.0.0.1:{mav_port}", "--no-state", f"--default-modules={MAVPROXY_MODULES}"],
+            f"--master=udpin:127.0.0.1:{mav_port}", "--no-state", f"--default-modules={MAVPROXY_MODULES}",
+            "--load-module=gcs_tools.mavproxy_px4modes"],
             tmp_path / "mavproxy.log", cwd=tmp_path)
         pump = lambda: v.pump(0.05)          # noqa: E731
         mav.expect(r"Detected vehicle 1:1", 20.0, idle=pump)
@@ -198,7 +200,7 @@ def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, p
         t_start = v.vehicle_time
         v.wait(lambda: v.vehicle_time >= t_start + 2.0, 10.0)
         mark = len(mav.lines)
-        mav.send("long DO_SET_MODE 29 4 3")
+        mav.send("mode LOITER")
         mav.expect(r"DO_SET_MODE: ACCEPTED", 10.0, since=mark, idle=pump)
         assert v.wait(lambda: modes.decode(v.heartbeat.custom_mode) == Mode.HOLD, 5.0)
         here = v.latest["LOCAL_POSITION_NED"]
@@ -213,6 +215,11 @@ def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, p
         mc = v.latest["MISSION_CURRENT"]
         assert mc.mission_state == 4, mc                    # PAUSED
         assert worst[0] < 0.1, f"the vehicle left its hold point by {worst[0]:.1f} m"
+        mark = len(mav.lines)
+        mav.send("mode MISSION")                            # and on with the mission, by name too
+        mav.expect(r"DO_SET_MODE: ACCEPTED", 10.0, since=mark, idle=pump)
+        assert v.wait(lambda: modes.decode(v.heartbeat.custom_mode) == Mode.MISSION, 5.0)
+        assert v.wait(lambda: v.latest["MISSION_CURRENT"].mission_state == 3, 5.0)   # ACTIVE again
 
 
 def test_mavproxy_fetches_shows_and_sets_parameters(mavproxy_installed, sitl, processes, tmp_path):
