@@ -61,7 +61,7 @@ def param_download() -> tuple[float, float, int]:
     from gcs_tools.param_client import ParamClient
     ap = Autopilot(autopilot_config(), controller_config())
     svc = ap.param_service
-    svc.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    vmav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)      # the vehicle's encoder
     g = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     vparse, gparse = mavlink.MAVLink(None), mavlink.MAVLink(None)
     client = ParamClient(g, (1, 1))
@@ -76,7 +76,7 @@ def param_download() -> tuple[float, float, int]:
         back += svc.tick(now)
         out = []
         for m in back:
-            for msg in gparse.parse_buffer(bytearray(m.pack(svc.mav))) or []:
+            for msg in gparse.parse_buffer(bytearray(m.pack(vmav))) or []:
                 out += client.handle(msg, now)
         out += client.tick(now)
         now += 0.004

@@ -423,8 +423,6 @@ class GcsLink:
         self.mission = mission
         if params is not None and hasattr(params, "handle") and hasattr(params, "tick"):
             self.params = params
-            if getattr(params, "mav", False) is None:
-                params.mav = self._mav         # the service encodes with the link's identity
         else:
             self.params = ParamTable(params, mav=self._mav)
         # telemetry streams: message id -> RateGroup (None = disabled)

@@ -57,12 +57,11 @@ class ParamService:
 
     def __init__(self, store: ParamStore, *, armed: Callable[[], bool],
                  on_change: Callable[[ParamDef, float, float, float], None] | None = None,
-                 say: Callable[[str, int], None] | None = None, mav=None, per_tick: int = 10) -> None:
+                 say: Callable[[str, int], None] | None = None, per_tick: int = 10) -> None:
         self.store = store
         self.armed = armed
         self.on_change = on_change
         self.say = say or (lambda text, severity: None)
-        self.mav = mav                  # GcsLink sets its encoder here when left None
         self.per_tick = per_tick
         self.storage_path: str | None = None
         self._pending: list[int] = []

@@ -160,14 +160,14 @@ class Rig:
         self.changes, self.texts = [], []
         self.svc = ParamService(self.store, armed=lambda: self.armed,
                                 on_change=lambda d, old, new, now: self.changes.append((d.name, old, new)),
-                                say=lambda text, sev: self.texts.append(text),
-                                mav=mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+                                say=lambda text, sev: self.texts.append(text))
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)     # packs what the service answers
 
     def handle(self, msg):
         msg = GCS.decode(bytearray(msg.pack(mavlink.MAVLink(None, 255, 190))))   # as the vehicle gets it
         out = self.svc.handle(msg, 1.0)
         # through the wire and back, as a GCS sees it
-        return [GCS.decode(bytearray(m.pack(self.svc.mav))) for m in out]
+        return [GCS.decode(bytearray(m.pack(self.mav))) for m in out]
 
 
 def value_of(pv):
@@ -328,9 +328,7 @@ def test_gcs_link_routes_preflight_storage_to_the_service(tmp_path):
     from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
 
     rig = Rig()
-    rig.svc.mav = None
     link = GcsLink(Supervisor(SupervisorConfig(), lambda *a: None), params=rig.svc)
-    assert rig.svc.mav is not None                          # the link lent its encoder
     rig.svc.storage_path = str(tmp_path / "p.params")
     vparse = mavlink.MAVLink(None)
 
@@ -365,7 +363,7 @@ def test_ground_client_downloads_the_list_through_losses():
             sent += 1
             if sent % 7 == 0:
                 continue                          # lost on the way
-            for msg in gparse.parse_buffer(bytearray(m.pack(rig.svc.mav))) or []:
+            for msg in gparse.parse_buffer(bytearray(m.pack(rig.mav))) or []:
                 to_vehicle += client.handle(msg, now)
         to_vehicle += client.tick(now)
         now += 0.004
