@@ -172,16 +172,20 @@ class ParamService:
                 return f"{d.name}: {exc}", 3
         return None
 
-    def set_local(self, name: str, value: float, now: float) -> str | None:
-        """A set made on board (a calibration's result): checked and flown as a PARAM_SET would be, its
-        PARAM_VALUE broadcast at the next tick so every GCS's copy follows. None, or why it was refused."""
-        d = self.store.by_name.get(name)
-        if d is None:
-            return f"unknown parameter {name!r}"
-        refused = self._apply(d, value, now)
-        if refused is not None:
-            return refused[0]
-        self._outbox.append(self.store.index(name))
+    def set_local(self, values: dict[str, float], now: float) -> str | None:
+        """Sets made on board (a calibration's result), all or none: checked and flown as PARAM_SETs
+        would be, their PARAM_VALUEs broadcast at the next tick so every GCS's copy follows. None, or why
+        they were refused (then nothing changed)."""
+        armed = self.armed()
+        for name, value in values.items():
+            r = self.store.check(name, value, armed)
+            if not r.ok:
+                return r.reason
+        for name, value in values.items():
+            refused = self._apply(self.store.by_name[name], value, now)
+            if refused is not None:          # the flight code refused it: only this one is rolled back
+                return refused[0]
+            self._outbox.append(self.store.index(name))
         return None
 
     # ------------------------------------------------------------------ files

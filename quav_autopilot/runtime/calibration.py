@@ -56,17 +56,18 @@ def kind_of(params) -> tuple[str | None, str]:
 class CalibrationService:
     """One calibration at a time (see the module doc).
 
-    set_param(name, value, now) -> None or why refused: sets a parameter on board (ParamService.set_local).
+    set_params({name: value}, now) -> None or why refused: sets parameters on board, all or none
+    (ParamService.set_local).
     say(text, severity): STATUSTEXT. armed(): the vehicle's armed state. attitude(): the current attitude
     quaternion (w, x, y, z), or None without a state estimate. config: the autopilot's [imu] section.
     sample_timeout_s: a run with no new sample for this long (vehicle time) fails.
     """
 
-    def __init__(self, *, set_param: Callable[[str, float, float], str | None],
+    def __init__(self, *, set_params: Callable[[dict[str, float], float], str | None],
                  say: Callable[[str, int], None], armed: Callable[[], bool],
                  attitude: Callable[[], tuple | None], config: Mapping[str, float], g: float = 9.81,
                  sample_timeout_s: float = 1.0) -> None:
-        self.set_param, self.say, self.armed, self.attitude = set_param, say, armed, attitude
+        self.set_params, self.say, self.armed, self.attitude = set_params, say, armed, attitude
         self.config, self.g, self.sample_timeout_s = config, g, sample_timeout_s
         self.run: ImuCalibration | None = None
         self.active = False             # IMU samples are wanted (a plain attribute: read per HIL_SENSOR)
@@ -135,10 +136,9 @@ class CalibrationService:
             offsets = run.offsets()
         except ValueError as exc:
             return self._finish(MAV_RESULT_FAILED, f"[cal] calibration failed: {exc}", pct)
-        for name, value in zip(PARAMS[run.kind], offsets):
-            why = self.set_param(name, value, now)
-            if why is not None:
-                return self._finish(MAV_RESULT_FAILED, f"[cal] calibration failed: {why}", pct)
+        why = self.set_params(dict(zip(PARAMS[run.kind], offsets)), now)
+        if why is not None:
+            return self._finish(MAV_RESULT_FAILED, f"[cal] calibration failed: {why}", pct)
         self.last_offsets[run.kind] = offsets
         unit = "rad/s" if run.kind == "gyro" else "m/s^2"
         self.say(f"{run.kind} offsets " + " ".join(f"{v:+.4f}" for v in offsets) + f" {unit}", SEV_INFO)

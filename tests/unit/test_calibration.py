@@ -122,15 +122,15 @@ class Harness:
         self.is_armed = False
         self.q = (1.0, 0.0, 0.0, 0.0)
         self.refuse: str | None = None
-        self.svc = CalibrationService(set_param=self.set_param, say=lambda t, s: self.texts.append((t, s)),
+        self.svc = CalibrationService(set_params=self.set_params, say=lambda t, s: self.texts.append((t, s)),
                                       armed=lambda: self.is_armed, attitude=lambda: self.q,
                                       config={"gyro_cal_s": gyro_s, "accel_cal_s": accel_s})
         self.t = 0.0
 
-    def set_param(self, name, value, now):
+    def set_params(self, values, now):
         if self.refuse:
             return self.refuse
-        self.params[name] = value
+        self.params.update(values)
         return None
 
     def feed(self, seconds, **kw):

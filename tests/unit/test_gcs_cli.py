@@ -189,7 +189,7 @@ class FakeVehicle:
         self.cal_params: dict[str, float] = {}
         self.gyro = (0.01, -0.02, 0.005)     # what its (noise-free) gyro reads at rest
         self.link.attach_calibration(CalibrationService(
-            set_param=lambda n, v, now: self.cal_params.__setitem__(n, v), say=self.sup.text,
+            set_params=lambda values, now: self.cal_params.update(values), say=self.sup.text,
             armed=lambda: self.sup.armed, attitude=lambda: (1.0, 0.0, 0.0, 0.0),
             config={"gyro_cal_s": 2.0, "accel_cal_s": 2.0}))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

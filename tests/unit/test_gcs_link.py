@@ -757,7 +757,7 @@ def calibrating_rig(seconds=1.0):
     from quav_autopilot.runtime.calibration import CalibrationService
     rig = Rig()
     rig.params = {}
-    svc = CalibrationService(set_param=lambda n, v, now: rig.params.__setitem__(n, v),
+    svc = CalibrationService(set_params=lambda values, now: rig.params.update(values),
                              say=rig.sup.text, armed=lambda: rig.sup.armed,
                              attitude=lambda: rig.link.state.q if rig.link.state else None,
                              config={"gyro_cal_s": seconds, "accel_cal_s": seconds})

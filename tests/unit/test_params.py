@@ -239,6 +239,17 @@ def test_int_values_whose_bits_are_a_signalling_nan_cross_the_wire_unchanged(lon
         assert lossy != lon_e7
 
 
+def test_on_board_sets_are_all_or_none_and_broadcast():
+    rig = Rig()
+    why = rig.svc.set_local({"CAL_GYRO0_XOFF": 0.1, "CAL_GYRO0_YOFF": 5.0}, 1.0)     # Y beyond +-1 rad/s
+    assert why and "CAL_GYRO0_YOFF" in why and rig.store.values["CAL_GYRO0_XOFF"] == 0.0 and rig.changes == []
+    assert rig.svc.tick(1.0) == []
+    assert rig.svc.set_local({"CAL_GYRO0_XOFF": 0.1, "CAL_GYRO0_YOFF": -0.2}, 1.0) is None
+    assert [c[0] for c in rig.changes] == ["CAL_GYRO0_XOFF", "CAL_GYRO0_YOFF"]      # flown, as a set is
+    sent = {m.param_id: m.param_value for m in rig.svc.tick(1.0)}
+    assert sent == pytest.approx({"CAL_GYRO0_XOFF": 0.1, "CAL_GYRO0_YOFF": -0.2})
+
+
 def test_hash_check_is_the_crc_a_gcs_computes_over_its_cached_list():
     import struct
 
