@@ -99,7 +99,7 @@ class Autopilot:
         self._logged_plan = None        # the manoeuvre whose path is in the log
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
         self.calibration = CalibrationService(
-            set_params=self.param_service.set_local, say=self.supervisor.text, armed=lambda: self.supervisor.armed,
+            set_params=lambda values, now: self.param_service.set_local(values, now, persist=True), say=self.supervisor.text, armed=lambda: self.supervisor.armed,
             attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
         self._gyro_off = self._accel_off = (0.0, 0.0, 0.0)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)

@@ -172,10 +172,12 @@ class ParamService:
                 return f"{d.name}: {exc}", 3
         return None
 
-    def set_local(self, values: dict[str, float], now: float) -> str | None:
+    def set_local(self, values: dict[str, float], now: float, persist: bool = False) -> str | None:
         """Sets made on board (a calibration's result), all or none: checked and flown as PARAM_SETs
         would be, their PARAM_VALUEs broadcast at the next tick so every GCS's copy follows. None, or why
-        they were refused (then nothing changed)."""
+        they were refused (then nothing changed). persist: also write the parameter file, when the
+        vehicle has one (as PX4 keeps a calibration without being asked); a failed write is said, not
+        raised (the values are flying already)."""
         armed = self.armed()
         for name, value in values.items():
             r = self.store.check(name, value, armed)
@@ -186,6 +188,9 @@ class ParamService:
             if refused is not None:          # the flight code refused it: only this one is rolled back
                 return refused[0]
             self._outbox.append(self.store.index(name))
+        if persist and self.storage_path:
+            result, text = self.storage(1, now)
+            self.say(text, 6 if result == 0 else 4)
         return None
 
     # ------------------------------------------------------------------ files

@@ -250,6 +250,19 @@ def test_on_board_sets_are_all_or_none_and_broadcast():
     assert sent == pytest.approx({"CAL_GYRO0_XOFF": 0.1, "CAL_GYRO0_YOFF": -0.2})
 
 
+def test_on_board_sets_can_persist_to_the_parameter_file(tmp_path):
+    from quav_autopilot.params.store import read_param_file
+    rig = Rig()
+    assert rig.svc.set_local({"CAL_ACC0_ZOFF": 0.25}, 1.0, persist=True) is None     # no file: nothing written
+    rig.svc.storage_path = str(tmp_path / "vehicle.params")
+    assert rig.svc.set_local({"CAL_ACC0_XOFF": -0.5}, 1.0, persist=True) is None
+    saved = {name: value for _, name, value in read_param_file(rig.svc.storage_path)}
+    assert saved["CAL_ACC0_XOFF"] == -0.5 and saved["CAL_ACC0_ZOFF"] == 0.25 and "written to" in rig.texts[-1]
+    rig.svc.storage_path = str(tmp_path / "no" / "such" / "dir.params")      # unwritable: said, not raised
+    assert rig.svc.set_local({"CAL_ACC0_YOFF": 0.1}, 1.0, persist=True) is None
+    assert rig.store.values["CAL_ACC0_YOFF"] == 0.1 and "param storage" in rig.texts[-1]
+
+
 def test_hash_check_is_the_crc_a_gcs_computes_over_its_cached_list():
     import struct
 
