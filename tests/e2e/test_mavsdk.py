@@ -379,7 +379,8 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
     altitude is the one MAVSDK set. It must read the vehicle's values (MIS_TAKEOFF_ALT, RTL_RETURN_ALT), and a
     takeoff after set_takeoff_altitude(1.5) must climb to 1.5 m. Before the flight, MAVSDK's
     Calibration.calibrate_gyro runs the vehicle's long-running PREFLIGHT_CALIBRATION: progress (from the
-    IN_PROGRESS acks and PX4's "[cal]" texts) and then SUCCESS."""
+    IN_PROGRESS acks and PX4's "[cal]" texts) and then SUCCESS; then Telemetry.set_rate_imu turns the
+    HIGHRES_IMU stream on and subscribe_imu reads a still vehicle's IMU."""
     with mavsdk_vehicle(sitl) as (v, ses, system):
         action, telemetry = Action(system), Telemetry(system)
         rec = ses.rec = Recorder(telemetry)
@@ -409,6 +410,14 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
         assert any(t == "[cal] calibration done: gyro" for _, _, t in v.texts)
         offsets = [v.read_param(f"CAL_GYRO0_{a}OFF").value for a in "XYZ"]
         assert max(abs(x) for x in offsets) < 1e-3, offsets      # the default plant's gyro has no bias
+        # ---- and its IMU as MAVSDK reads it (HIGHRES_IMU, off until MAVSDK asks for a rate)
+        imus: list = []
+        assert ses.call(lambda cb: telemetry.set_rate_imu_async(20.0, cb), "set_rate_imu")[0].name == "SUCCESS"
+        telemetry.subscribe_imu(lambda x, _: imus.append(x))
+        ses.until(lambda: len(imus) >= 5, 10.0, "MAVSDK: no IMU telemetry after set_rate_imu")
+        imu = imus[-1]
+        assert abs(imu.acceleration_frd.down_m_s2 + 9.81) < 0.05 and abs(imu.acceleration_frd.forward_m_s2) < 0.05, imu
+        assert max(abs(imu.angular_velocity_frd.forward_rad_s), abs(imu.angular_velocity_frd.down_rad_s)) < 1e-3, imu
 
         new_alt = 1.5
         (result,) = ses.call(lambda cb: action.set_takeoff_altitude_async(new_alt, cb),
