@@ -34,6 +34,10 @@ SCHEMA = {
         "rtl_alt": Field("float", 2.0, lo=0.1, hi=1000.0),
         "idle_command": Field("float", 0.1, lo=0.0, hi=0.5),
         "state_timeout_s": Field("float", 0.1, lo=0.001, hi=10.0),
+        "fence_action": Field("int", 2, lo=0, hi=5, doc="PX4's GF_ACTION: 0 none, 1 warn, 2 hold, 3 RTL, "
+                                                          "4 terminate, 5 land"),
+        "fence_max_hor": Field("float", 0.0, lo=0.0, hi=100000.0, doc="m from home, 0 = off"),
+        "fence_max_ver": Field("float", 0.0, lo=0.0, hi=100000.0, doc="m above home, 0 = off"),
     },
     "imu": {
         "gyro_offset": Field("floats", (0.0, 0.0, 0.0), length=3, lo=-1.0, hi=1.0, doc="rad/s FRD"),

@@ -89,10 +89,12 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..control.euler_model import euler_from_quaternion
 from ..estimation.state import VehicleState
+from ..guidance.geofence import Geofence
 from ..runtime.rate_group import RateGroup
 from ..runtime.supervisor import Event, Mode, Result, Supervisor
 from . import mission_items as mi
 from . import modes
+from .fence_encoding import check_fence, fence_from_items
 from .mission_protocol import MissionServer
 from . import streams
 
@@ -181,6 +183,7 @@ SENSOR_YAW_POSITION = 0x1000
 SENSOR_Z_ALTITUDE_CONTROL = 0x2000
 SENSOR_XY_POSITION_CONTROL = 0x4000
 SENSOR_MOTOR_OUTPUTS = 0x8000
+SENSOR_GEOFENCE = 0x100000
 SENSOR_AHRS = 0x200000
 SENSOR_PREARM_CHECK = 0x10000000
 #: Bits that are healthy only while a fresh, finite state estimate is in (the rest: always healthy).
@@ -415,8 +418,17 @@ class GcsLink:
         if mission is None:
             # the vehicle's own mission encoding decides what it accepts (helix, line, waypoint, ...)
             from .mission_encoding import server_validate_plan, validate_item
+
+            def validate_plan(mission_type: int, items) -> int:
+                if mission_type == mi.MAV_MISSION_TYPE_FENCE:
+                    problem = check_fence(items, self.cfg.home_lla[:2])
+                    if problem is not None:
+                        self.sup.text(f"fence refused: {problem[1]}", MAV_SEVERITY_WARNING)
+                        return problem[0]
+                    return mi.MAV_MISSION_ACCEPTED
+                return server_validate_plan(mission_type, items)
             mission = MissionServer(sysid, compid, mav=self._mav, validate=validate_item,
-                                    validate_plan=server_validate_plan)
+                                    validate_plan=validate_plan)
         mission.on_plan_replaced = self._on_plan_replaced
         mission.on_set_current = self._on_mission_set_current
         mission.current_seq = lambda: self.sup.current_seq
@@ -896,6 +908,13 @@ class GcsLink:
     # ------------------------------------------------------------------ mission server hooks
 
     def _on_plan_replaced(self, mission_type: int, items) -> None:
+        if mission_type == mi.MAV_MISSION_TYPE_FENCE:
+            try:
+                self.sup.set_fence(fence_from_items(list(items), self.cfg.home_lla[:2]))
+            except ValueError as exc:       # checked at upload; a fence we cannot read keeps none
+                self.sup.set_fence(Geofence())
+                self.sup.text(f"fence not used: {exc}", MAV_SEVERITY_WARNING)
+            return
         if mission_type != mi.MAV_MISSION_TYPE_MISSION:
             return
         self.sup.set_plan(list(items))
@@ -1015,16 +1034,25 @@ class GcsLink:
         return self._mav.heartbeat_encode(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base, custom, status, 3)
 
     def _sys_status(self, now: float):
-        present = self.cfg.sensors
+        present = enabled = self.cfg.sensors
         health = present & ~ESTIMATE_BITS
         if self._fresh(now):
             health |= present & ESTIMATE_BITS
+        # the geofence: present with one to keep to, enabled when a breach does something, healthy unless
+        # breached (healthy too when absent: MAVProxy reports any unhealthy bit as "fence breach")
+        sup = self.sup
+        if sup.fence_active:
+            present |= SENSOR_GEOFENCE
+            if sup.cfg.fence_action != 0:
+                enabled |= SENSOR_GEOFENCE
+        if sup.fence_breach is None:
+            health |= SENSOR_GEOFENCE
         b = self.outputs.battery
         volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
             min(UINT16_MAX - 1, int(round(b.voltage_v * 1000.0))), min(32767, int(round(b.current_a * 100.0))),
             int(round(100.0 * b.remaining)))
         return self._mav.sys_status_encode(
-            present, present, health, 0,
+            present, enabled, health, 0,
             volt, amps, left,
             min(self._drop_rate(), 10000), min(self.bad_packets, UINT16_MAX), 0, 0, 0, 0)
 

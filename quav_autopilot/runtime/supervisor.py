@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 from ..estimation.state import VehicleState
 from ..guidance import LineItem, Mission
 from ..guidance.brake import BrakeToRest, PlanSequence, is_moving
+from ..guidance.geofence import Geofence
 from ..guidance.reference import Reference
 
 
@@ -58,11 +59,15 @@ class SupervisorConfig:
     land_speed_max: float = 0.1     # m/s: slower than this counts as at rest
     state_timeout_s: float = 0.1    # s without a state estimate before arming is refused
     home: tuple[float, float, float] = (0.0, 0.0, 0.0)   # NED of home (ground below the start)
+    fence_action: int = 2           # breach: 0 none, 1 warn, 2 hold, 3 RTL, 4 terminate, 5 land (GF_ACTION)
+    fence_max_hor: float = 0.0      # m from home (0 = off)
+    fence_max_ver: float = 0.0      # m above home (0 = off)
+    fence_check_s: float = 0.05     # s between geofence checks (of state time)
 
 
 @dataclass
 class Event:
-    kind: str          # "text", "reached", "current", "mode", "armed", "landed"
+    kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence"
     value: object = None
     severity: int = 6  # MAV_SEVERITY for texts (6 info, 4 warning, 3 error)
 
@@ -96,6 +101,9 @@ class Supervisor:
         self._last_state_t: float | None = None
         self._plan_replaced_in_flight = False   # current_seq counts the flown plan, not plan_items
         self._flown_count = 0                   # items of the uploaded plan the mission in force flies
+        self.fence = Geofence()                 # the uploaded FENCE plan's zones (none: limits only)
+        self.fence_breach: str | None = None    # what the vehicle breaks now (None: inside, or no fence)
+        self._fence_due = -math.inf
 
     # ------------------------------------------------------------------ state input
 
@@ -127,6 +135,52 @@ class Supervisor:
             self.events.append(Event("landed", int(new)))
         if self.armed and self._landing() and new == Landed.ON_GROUND:
             self._finish_landing(s.t)
+        if s.t >= self._fence_due:
+            self._fence_due = s.t + self.cfg.fence_check_s
+            self._check_fence(s)
+
+    # ------------------------------------------------------------------ geofence
+
+    @property
+    def fence_active(self) -> bool:
+        """There is a fence to keep to (zones uploaded, or a distance / height limit set)."""
+        return self.fence.active(self.cfg.fence_max_hor, self.cfg.fence_max_ver)
+
+    def set_fence(self, fence: Geofence) -> None:
+        """A FENCE plan was uploaded (or cleared: no zones); checked at the next state."""
+        self.fence = fence
+        self._fence_due = -math.inf
+
+    def _fence_violation(self, p) -> str | None:
+        c = self.cfg
+        return self.fence.breach(p, c.home, c.fence_max_hor, c.fence_max_ver) if self.fence_active else None
+
+    def _check_fence(self, s: VehicleState) -> None:
+        """On entering a breach: say so, and in flight act as `fence_action` says (once per breach)."""
+        was, why = self.fence_breach, self._fence_violation(s.p)
+        self.fence_breach = why
+        if why is None or was is not None:
+            if why is None and was is not None:
+                self.events.append(Event("fence", None))
+                self.text("geofence: back inside")
+            return
+        self.events.append(Event("fence", why))
+        action = self.cfg.fence_action
+        flying = self.armed and self.landed not in (Landed.ON_GROUND, Landed.UNDEFINED)
+        if action == 0:
+            return
+        self.text(f"geofence breached: {why}", 2 if flying else 4)
+        if not flying:
+            return
+        if action == 2 and self.mode != Mode.HOLD:
+            self.hold(s.t, s)
+        elif action == 3 and self.mode != Mode.RTL:
+            self.rtl(s.t, s)
+        elif action == 5 and self.mode != Mode.LAND:
+            self.land(s.t, s)
+        elif action == 4:
+            self.disarm(s.t, force=True)
+            self.text("geofence: flight termination, motors off", 2)
 
     def _landing(self) -> bool:
         return self.mode == Mode.LAND or (self.mode in (Mode.MISSION, Mode.RTL) and self._plan_lands
@@ -192,6 +246,9 @@ class Supervisor:
                 return Result.DENIED, f"pre-arm: tilted {tilt:.0f} deg"
             if math.sqrt(sum(v * v for v in s.v)) > 0.2:
                 return Result.DENIED, "pre-arm: vehicle is moving"
+            why = self._fence_violation(s.p)
+            if why is not None:
+                return Result.DENIED, f"pre-arm: geofence: {why}"
         self.armed = True
         self.mission_done = False
         self.events.append(Event("armed", True))

@@ -656,3 +656,45 @@ def test_imu_calibration_measures_the_plants_biases_and_the_imu_source_then_flie
     uncalibrated = hover_error(vehicle(biased=True))
     assert calibrated < 0.02 and clean < 0.02, (calibrated, clean)
     assert uncalibrated > 1.0, uncalibrated
+
+
+# ---------------------------------------------------------------------------------------- geofence
+
+def test_a_fence_uploaded_over_the_link_stops_the_mission_at_its_edge():
+    """A FENCE plan (an inclusion circle of 1 m about home, in lat/lon as QGC sends it) goes up over the
+    mission protocol; the ground mission flies out of it: the vehicle holds at the edge (GF_ACTION 2)
+    and says so, SYS_STATUS shows the fence present, enabled and breached, and the mission pauses."""
+    from quav_autopilot.link import mission_items as mi
+    from quav_autopilot.link.mission_items import MissionItem
+
+    sim = InProcessSitl("ground")
+    lat, lon = sim.ap.cfg.home_lla[:2]
+    fence = [MissionItem(0, mi.MAV_FRAME_GLOBAL_INT, mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, param1=1.0,
+                         x=round(lat * 1e7), y=round(lon * 1e7), mission_type=mi.MAV_MISSION_TYPE_FENCE)]
+    sim.run(0.05)
+    sim.client = MissionClient(*GCS)
+    for m in sim.client.start_upload(fence, (sim.sysid, 1), sim.ap.clock.now, mi.MAV_MISSION_TYPE_FENCE):
+        sim.send(m)
+    assert sim.run(3.0, until=lambda: sim.client.done) and sim.client.ok, sim.client.error
+    sup = sim.ap.supervisor
+    assert sup.fence_active and len(sup.fence.zones) == 1
+    sim.prepare(ground_items())
+    sim.start()
+    worst = [0.0]
+
+    def watch():
+        worst[0] = max(worst[0], math.hypot(*sim.plant.position[:2]))
+        return sup.fence_breach is not None and sup.mode == Mode.HOLD
+    assert sim.run(60.0, until=watch), (sup.mode, sim.plant.position)
+    t_breach = sim.ap.clock.now
+    sim.run(8.0, until=lambda: watch() and False)
+    # braked to rest just past the edge (the reference brakes from mission speed), and stays there
+    assert 1.0 < worst[0] < 1.2, worst[0]        # measured 1.04 m
+    assert sup.mode == Mode.HOLD and sup.armed and not sup.mission_done
+    assert any(t.startswith("geofence breached: outside every inclusion zone") for t in sim.texts())
+    ss = sim.of_type("SYS_STATUS")[-1]
+    GEOFENCE = 0x100000
+    assert ss.onboard_control_sensors_present & GEOFENCE and ss.onboard_control_sensors_enabled & GEOFENCE
+    assert not ss.onboard_control_sensors_health & GEOFENCE
+    assert sim.of_type("MISSION_CURRENT")[-1].mission_state == 4        # PAUSED
+    assert sim.ap.clock.now - t_breach >= 7.9

@@ -507,7 +507,9 @@ def test_sys_status_health_follows_the_estimate(rig):
     assert (ss.voltage_battery, ss.current_battery, ss.battery_remaining) == (65535, -1, -1)
     rig.set_state()
     (ss,) = rig.wire_out([rig.link._sys_status(0.0)])
-    assert ss.onboard_control_sensors_health == gcs.DEFAULT_SENSORS
+    # and the geofence's health bit although there is none (MAVProxy says "fence breach" otherwise)
+    assert ss.onboard_control_sensors_health == gcs.DEFAULT_SENSORS | gcs.SENSOR_GEOFENCE
+    assert not ss.onboard_control_sensors_present & gcs.SENSOR_GEOFENCE
     for bit in ("SENSOR_3D_GYRO", "SENSOR_3D_ACCEL", "SENSOR_3D_MAG", "SENSOR_GPS", "PREARM_CHECK"):
         assert ss.onboard_control_sensors_health & getattr(mavlink, "MAV_SYS_STATUS_" + bit)
 
