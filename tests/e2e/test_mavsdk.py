@@ -438,10 +438,12 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
                               + f"\n  (the vehicle's texts to MAVSDK: {sorted(set(rec.texts))})")
 
 
-def test_mavsdk_gets_the_gps_global_origin(sitl):
+def test_mavsdk_gets_the_gps_global_origin_and_uploads_a_geofence(sitl):
     """Telemetry.get_gps_global_origin(): MAVSDK sends REQUEST_MESSAGE (512) for GPS_GLOBAL_ORIGIN (49)
     and waits for that message, as PX4 sends it. The origin is the geodetic position of local NED
-    (0, 0, 0): from HOME_POSITION (its lat/lon/alt and its local x/y/z), in the vehicle's flat-earth map."""
+    (0, 0, 0): from HOME_POSITION (its lat/lon/alt and its local x/y/z), in the vehicle's flat-earth map.
+    Then Geofence.upload_geofence (an inclusion square, an exclusion circle) goes up as a FENCE plan the
+    vehicle flies: SYS_STATUS shows the fence, and arming inside the square but in the circle is refused."""
     from quav_autopilot.link.gcs import ned_to_lla
     from mavsdk.plugins.telemetry.telemetry import TelemetryResult
 
@@ -458,3 +460,28 @@ def test_mavsdk_gets_the_gps_global_origin(sitl):
             f"lat {lat:.7f}, lon {lon:.7f}, alt {alt:.2f} m")
         assert abs(origin.latitude_deg - lat) < 2e-7 and abs(origin.longitude_deg - lon) < 2e-7, origin
         assert abs(origin.altitude_m - alt) < 0.01, origin
+
+        # ---- a geofence from MAVSDK's Geofence plugin: the vehicle, at home, inside a 40 m square but in a
+        #      3 m exclusion circle. (Keep the plugin object alive until its callback: a temporary one is
+        #      destroyed with its callback, and the answer then lands on freed memory.)
+        from mavsdk.plugins.geofence.geofence import (Circle, FenceType, Geofence, GeofenceData,
+                                                      GeofenceResult, Point, Polygon)
+        hlat, hlon = hp.latitude * 1e-7, hp.longitude * 1e-7
+        d = 20.0 / 111_320.0
+        square = Polygon([Point(hlat - d, hlon - d), Point(hlat - d, hlon + d), Point(hlat + d, hlon + d),
+                          Point(hlat + d, hlon - d)], FenceType.INCLUSION)
+        keep_out = Circle(Point(hlat, hlon), 3.0, FenceType.EXCLUSION)
+        geofence = Geofence(system)
+        (result,) = ses.call(lambda cb: geofence.upload_geofence_async(GeofenceData([square], [keep_out]), cb),
+                             "upload_geofence", 15.0)
+        assert result == GeofenceResult.SUCCESS, result
+        stored = v.download_mission(mission_type=1)
+        assert [it.command for it in stored] == [5001] * 4 + [5004] and stored[0].param1 == 4, stored
+        GEOFENCE = 0x100000
+        ses.until(lambda: v.latest["SYS_STATUS"].onboard_control_sensors_present & GEOFENCE
+                  and not v.latest["SYS_STATUS"].onboard_control_sensors_health & GEOFENCE, 5.0,
+                  "SYS_STATUS: no fence present and breached (the vehicle sits in the exclusion circle)")
+        before = len(v.texts)
+        assert v.command(400, (1.0,)) == 2                                  # arm: DENIED
+        v.wait(lambda: len(v.texts) > before, 1.0)
+        assert any("pre-arm: geofence: inside an exclusion circle" in t for _, _, t in v.texts[before:]), v.texts
