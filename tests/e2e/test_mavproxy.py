@@ -162,6 +162,8 @@ def test_mavproxy_uploads_arms_and_starts_the_paper_mission(mavproxy_installed, 
         assert moved > 1.0 and last[0] > 0.5, f"barely moved: {start} -> {last} (reference {end})"
 
         mav_lines = [ln for _, ln in mav.lines]
+        # no fence uploaded: MAVProxy must not be told of a breach (SYS_STATUS's fence bit is healthy)
+        assert not [ln for ln in mav_lines if "fence breach" in ln], mav_lines
     codes = vehicle.stop()
     assert codes == {"autopilot": 0, "plant": 0}, codes
     stats = vehicle.autopilot_stats() or {}
