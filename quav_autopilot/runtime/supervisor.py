@@ -155,6 +155,19 @@ class Supervisor:
         c = self.cfg
         return self.fence.breach(p, c.home, c.fence_max_hor, c.fence_max_ver) if self.fence_active else None
 
+    def _path_violation(self, plan, seqs: list[int], step_s: float = 0.25) -> str | None:
+        """Where a plan's reference would leave the fence (sampled every step_s), or None."""
+        n = max(1, int(math.ceil(plan.duration / step_s)))
+        for k in range(n + 1):
+            tau = min(k * step_s, plan.duration)
+            ref = plan.sample(tau)
+            why = self._fence_violation(ref.p)
+            if why is not None:
+                seq = seqs[ref.segment] if 0 <= ref.segment < len(seqs) else -1
+                item = f"item {seq}" if seq >= 0 else "the climb to it"
+                return f"{item} leaves the geofence {tau:.1f} s in ({why})"
+        return None
+
     def _check_fence(self, s: VehicleState) -> None:
         """On entering a breach: say so, and in flight act as `fence_action` says (once per breach)."""
         was, why = self.fence_breach, self._fence_violation(s.p)
@@ -312,6 +325,10 @@ class Supervisor:
             seqs = [-1, *seqs]          # the automatic climb is no mission item: nothing to report
         if brake is not None:
             mission, seqs = PlanSequence([brake, mission]), [-1, *seqs]
+        if self.fence_active:
+            why = self._path_violation(mission, seqs)
+            if why is not None:
+                return Result.DENIED, f"mission: {why}"
         self.mission_done = False
         self._plan_replaced_in_flight = False
         self._flown_count = len(self.plan_items)

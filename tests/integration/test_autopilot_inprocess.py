@@ -662,8 +662,10 @@ def test_imu_calibration_measures_the_plants_biases_and_the_imu_source_then_flie
 
 def test_a_fence_uploaded_over_the_link_stops_the_mission_at_its_edge():
     """A FENCE plan (an inclusion circle of 1 m about home, in lat/lon as QGC sends it) goes up over the
-    mission protocol; the ground mission flies out of it: the vehicle holds at the edge (GF_ACTION 2)
-    and says so, SYS_STATUS shows the fence present, enabled and breached, and the mission pauses."""
+    mission protocol. The ground mission would leave it: its start is refused, naming the item. Started
+    without the fence, with the fence uploaded in flight, the vehicle holds at the edge (GF_ACTION 2) and
+    says so, SYS_STATUS shows the fence present, enabled and breached, and the mission pauses.
+    Measured: the breach 21.6 s in, the vehicle at rest 1.04 m from home."""
     from quav_autopilot.link import mission_items as mi
     from quav_autopilot.link.mission_items import MissionItem
 
@@ -671,15 +673,26 @@ def test_a_fence_uploaded_over_the_link_stops_the_mission_at_its_edge():
     lat, lon = sim.ap.cfg.home_lla[:2]
     fence = [MissionItem(0, mi.MAV_FRAME_GLOBAL_INT, mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, param1=1.0,
                          x=round(lat * 1e7), y=round(lon * 1e7), mission_type=mi.MAV_MISSION_TYPE_FENCE)]
+
+    def upload_fence(items) -> None:
+        sim.client = MissionClient(*GCS)
+        for m in sim.client.start_upload(items, (sim.sysid, 1), sim.ap.clock.now, mi.MAV_MISSION_TYPE_FENCE):
+            sim.send(m)
+        assert sim.run(3.0, until=lambda: sim.client.done) and sim.client.ok, sim.client.error
+
     sim.run(0.05)
-    sim.client = MissionClient(*GCS)
-    for m in sim.client.start_upload(fence, (sim.sysid, 1), sim.ap.clock.now, mi.MAV_MISSION_TYPE_FENCE):
-        sim.send(m)
-    assert sim.run(3.0, until=lambda: sim.client.done) and sim.client.ok, sim.client.error
+    upload_fence(fence)
     sup = sim.ap.supervisor
     assert sup.fence_active and len(sup.fence.zones) == 1
     sim.prepare(ground_items())
+    mark = len(sim.rx)
+    assert sim.command(MAV_CMD_MISSION_START, 0.0, 0.0).result == 2                 # DENIED
+    assert any("leaves the geofence" in m.text for m in sim.rx[mark:] if m.get_type() == "STATUSTEXT")
+    upload_fence([])                                                                # cleared
+    assert not sup.fence_active
     sim.start()
+    sim.run(5.0)
+    upload_fence(fence)                                                             # in flight
     worst = [0.0]
 
     def watch():

@@ -1,5 +1,6 @@
 """The geofence: geometry (guidance/geofence.py), FENCE plans (link/fence_encoding.py), and what the
 Supervisor does on a breach."""
+import dataclasses
 import math
 
 import pytest
@@ -105,15 +106,18 @@ def state(t, p, v=(0.0, 0.0, 0.0)):
 
 
 def fly_out(action, fence=Geofence((Zone(True, SQUARE),)), **cfg):
-    """Armed, flying a 20 s line north to 10 m (peak 1.1 m/s); the state follows the reference.
+    """Armed, flying a 20 s line north to 10 m (peak 1.1 m/s), the fence set once it flies; the state
+    follows the reference.
     (sup, texts, (time, mode) at the breach, last state)."""
-    sup = Supervisor(SupervisorConfig(fence_action=action, **cfg), line_builder)
-    sup.set_fence(fence)
+    sup = Supervisor(SupervisorConfig(fence_action=action), line_builder)
     s = state(0.0, (0.0, 0.0, -2.0))
     sup.observe(s)
     assert sup.arm(0.0, s)[0] == Result.ACCEPTED
     sup.set_plan([MissionItem.from_float(0, mi.MAV_FRAME_LOCAL_NED, mi.MAV_CMD_NAV_WAYPOINT, 10.0, 0.0, -2.0)])
     assert sup.start_mission(0.0, s, 0)[0] == Result.ACCEPTED
+    # the fence comes after the start (a mission leaving it would not start: the last test)
+    sup.set_fence(fence)
+    sup.cfg = dataclasses.replace(sup.cfg, **cfg)
     breach = None
     t = 0.0
     while t < 25.0 and sup.armed:
@@ -162,3 +166,18 @@ def test_arming_outside_is_refused_and_coming_back_inside_clears_the_breach():
     sup.observe(s)
     assert sup.fence_breach is None and "geofence: back inside" in [e.value for e in sup.events if e.kind == "text"]
     assert sup.arm(1.0, s)[0] == Result.ACCEPTED
+
+
+def test_a_mission_that_would_leave_the_fence_is_refused_at_its_start():
+    sup = Supervisor(SupervisorConfig(), line_builder)
+    sup.set_fence(Geofence((Zone(True, SQUARE),)))
+    s = state(0.0, (0.0, 0.0, -2.0))
+    sup.observe(s)
+    assert sup.arm(0.0, s)[0] == Result.ACCEPTED
+    wp = lambda seq, n: MissionItem.from_float(seq, mi.MAV_FRAME_LOCAL_NED, mi.MAV_CMD_NAV_WAYPOINT, n, 0.0, -2.0)  # noqa: E731
+    sup.set_plan([wp(0, 3.0), wp(1, 10.0)])
+    result, why = sup.start_mission(0.0, s, 0)
+    assert result == Result.DENIED and why.startswith("mission: item 1 leaves the geofence"), why
+    assert "outside every inclusion zone" in why and sup.mode == Mode.HOLD
+    sup.set_plan([wp(0, 3.0), wp(1, -4.0)])
+    assert sup.start_mission(0.0, s, 0) == (Result.ACCEPTED, "mission started")
