@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quav_sitl_plant.scenario import load_scenario
+from quav_wire.lifetime import parent_env
 from quav_wire.transport import free_port
 
 from .connection import CommandFailed, LinkLost, VehicleConnection
@@ -79,7 +80,9 @@ class Process:
         self.name = name
         self.log_path = log_path
         self.log = open(log_path, "w")
-        self.proc = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        # the child ends with us even if we die without stopping it (quav_wire.lifetime)
+        self.proc = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     env={**os.environ, **parent_env()})
 
     @property
     def pid(self) -> int:

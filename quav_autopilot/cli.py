@@ -6,6 +6,7 @@ import json
 import sys
 
 from quav_config import ConfigError, load_toml
+from quav_wire.lifetime import end_with_parent
 
 from .params import ParamFileError
 
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    end_with_parent()                    # started by a tool or test: do not outlive it
     args = build_parser().parse_args(argv)
     try:
         if args.cprofile:

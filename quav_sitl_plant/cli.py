@@ -17,6 +17,8 @@ import argparse
 import math
 import sys
 
+from quav_wire.lifetime import end_with_parent
+
 __all__ = ["main", "build_parser", "config_from_args"]
 
 
@@ -143,6 +145,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    end_with_parent()                    # started by a tool or test: do not outlive it
     parser = build_parser()
     args = parser.parse_args(argv)       # exits 2 with a usage message on bad arguments
     try:

@@ -8,6 +8,7 @@ demand so the parser can also validate messages this codec does not decode.
                HIL_ACTUATOR_CONTROLS, ODOMETRY (byte-compatible with pymavlink)
     framing    FrameParser: bytes -> Frame records (MAVLink 2 and 1), never raises
     transport  UdpLink, TcpLink, ZenohLink: send(bytes) / recv(timeout_s) / close()
+    lifetime   a started process ends with its starter (QUAV_PARENT_PID, PR_SET_PDEATHSIG)
 """
 from __future__ import annotations
 

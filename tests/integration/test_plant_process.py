@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import select
 import signal
 import socket
@@ -23,6 +24,7 @@ import pytest
 from quav_telemetry import read_log
 from quav_wire import Encoder, FrameParser
 from quav_wire.codec import MSG_ID_HIL_SENSOR
+from quav_wire.lifetime import parent_env
 from quav_wire.transport import ZenohLink, free_port
 
 ARMED, AUTO, LOCKSTEP = 128, 4, 1
@@ -39,7 +41,7 @@ def plant_command() -> list[str]:
 def plant_process(*args: str):
     """Start quav-plant; on exit make sure it is gone (SIGTERM, then SIGKILL) and reaped."""
     proc = subprocess.Popen(plant_command() + list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, env={**os.environ, **parent_env()})     # gone with us, whatever happens
     try:
         yield proc
     finally:
@@ -384,3 +386,49 @@ def test_lockstep_log_is_reproducible(tmp_path):
     (msgs0, meta0), (msgs1, meta1) = logs
     assert len(msgs0) > 300 and msgs0 == msgs1
     assert meta0 == meta1
+
+
+def _gone(pid: int) -> bool:
+    """Exited (no such process, or a zombie nobody reaps)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return any(line.startswith("State:") and "Z" in line.split()[1] for line in f)
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_plant_started_by_a_tool_ends_when_the_tool_dies(tmp_path):
+    """gcs_tools.sitl.Process gives its children QUAV_PARENT_PID: killed with SIGKILL (no chance to stop
+    them), the tool still takes its plant with it. (A crashed test once left six SITL pairs running.)"""
+    import textwrap
+
+    port = free_port("udp")
+    script = textwrap.dedent(f"""
+        import time
+        from pathlib import Path
+        from gcs_tools.sitl import Process, _bin
+        p = Process("plant", _bin("quav-plant") + ["--port", "{port}", "--out", "none", "--timeout", "600"],
+                    Path({str(tmp_path)!r}) / "plant.log")
+        print(p.pid, flush=True)
+        time.sleep(600)
+    """)
+    tool = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    child = None
+    try:
+        child = int(tool.stdout.readline())
+        time.sleep(0.5)
+        assert not _gone(child), (tmp_path / "plant.log").read_text()
+        os.kill(tool.pid, signal.SIGKILL)
+        tool.wait(10)
+        end = time.monotonic() + 10.0
+        while not _gone(child) and time.monotonic() < end:
+            time.sleep(0.05)
+        assert _gone(child), "the plant outlived the tool that started it"
+        assert "signal 15" in (tmp_path / "plant.log").read_text()       # a normal stop, on SIGTERM
+    finally:
+        if tool.poll() is None:
+            tool.kill()
+            tool.wait(10)
+        if child is not None and not _gone(child):
+            os.kill(child, signal.SIGKILL)
