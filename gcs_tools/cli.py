@@ -138,6 +138,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--resume", action="store_true", help="from the vehicle's current item")
     sub.add_parser("land", parents=[conn], help="land where the vehicle is")
     sub.add_parser("rtl", parents=[conn], help="return to launch and land")
+    fc = sub.add_parser("fence", help="upload, download or clear the geofence (a QGC .plan's geoFence)")
+    fsub = fc.add_subparsers(dest="fence_command", required=True, metavar="{upload,download,clear}")
+    fu = fsub.add_parser("upload", parents=[conn], help="upload a .plan file's geoFence polygons and circles")
+    fu.add_argument("file", metavar="FILE.plan")
+    fd = fsub.add_parser("download", parents=[conn], help="the vehicle's fence as a .plan (geoFence section)")
+    fd.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    fsub.add_parser("clear", parents=[conn], help="remove the vehicle's fence")
     cb = sub.add_parser("calibrate", parents=[conn],
                         help="calibrate the IMU on the still vehicle (a long command: progress, then the result)")
     cb.add_argument("sensor", choices=("gyro", "accel", "cancel"),
@@ -242,6 +249,37 @@ def cmd_offline_log(args) -> int:
     return EXIT_OK
 
 
+FENCE = 1      # MAV_MISSION_TYPE_FENCE
+
+
+def _fence_file(path: str) -> list:
+    """The FENCE plan of a .plan file (exit 2 naming the file and field when it has none or a bad one)."""
+    from .mission_files import MissionFileError
+    from .plan_files import plan_to_fence_items
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise MissionFileError(path, "file", exc.strerror or str(exc)) from None
+    items = plan_to_fence_items(text, path)
+    if not items:
+        raise UsageError(f"{path}: no geoFence polygons or circles (use 'fence clear' to clear)")
+    return items
+
+
+def _zones(items) -> str:
+    """'2 polygons, 1 circle' of a FENCE plan (a polygon is param1 consecutive vertex items)."""
+    polygons = circles = i = 0
+    while i < len(items):
+        it = items[i]
+        if it.command in (5001, 5002):
+            polygons += 1
+            i += max(1, int(it.param1))
+            continue
+        circles += it.command in (5003, 5004)
+        i += 1
+    return f"{polygons} polygon{'s' * (polygons != 1)}, {circles} circle{'s' * (circles != 1)}"
+
+
 def _timeout(args, kind: str) -> float:
     from .commands import DEFAULT_TIMEOUTS
     return args.timeout if args.timeout is not None else DEFAULT_TIMEOUTS[kind]
@@ -258,7 +296,10 @@ def _run_online(args) -> int:
         items = mission_items(args.file)
         if not items:
             raise UsageError(f"{args.file}: no mission items (use 'mission clear' to clear)")
-    if args.command == "mission" and args.mission_command == "download" and args.output:
+    if args.command == "fence" and args.fence_command == "upload":
+        items = _fence_file(args.file)
+    if args.command in ("mission", "fence") and getattr(args, "output", None) and \
+            (args.command == "fence" or args.mission_command == "download"):
         out_dir = Path(args.output).resolve().parent
         if not out_dir.is_dir():
             raise UsageError(f"{args.output}: folder {out_dir} does not exist")
@@ -303,6 +344,23 @@ def _run_online(args) -> int:
                     c.disarm(v, args.force, _timeout(args, "command")))
         elif cmd == "mode":
             _report(f"mode {modes.name(mode)}", c.set_mode(v, mode, _timeout(args, "command")))
+        elif cmd == "fence":
+            sub = args.fence_command
+            if sub == "upload":
+                c.upload(v, items, _timeout(args, "transfer"), FENCE)
+                _say(f"uploaded the fence of {args.file} ({_zones(items)}) to system {args.sysid}")
+            elif sub == "download":
+                from .plan_files import fence_items_to_plan
+                got = c.download(v, _timeout(args, "transfer"), FENCE)
+                text = fence_items_to_plan(got)
+                if args.output:
+                    Path(args.output).write_text(text)
+                    _say(f"downloaded the fence of system {args.sysid} ({_zones(got)}) to {args.output}")
+                else:
+                    sys.stdout.write(text)
+            else:
+                c.clear(v, _timeout(args, "transfer"), FENCE)
+                _say(f"cleared the fence of system {args.sysid}")
         elif cmd == "calibrate":
             def progress(pct: int) -> None:
                 _say(f"{args.sensor} calibration: {pct}%")

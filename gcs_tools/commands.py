@@ -214,30 +214,31 @@ def _transfer_failed(v: VehicleConnection, before: int, exc: RuntimeError) -> Re
     return Refused(text + (f"; vehicle: {'; '.join(texts)}" if texts else ""))
 
 
-def upload(v: VehicleConnection, items: list[MissionItem], timeout_s: float) -> None:
+def upload(v: VehicleConnection, items: list[MissionItem], timeout_s: float, mission_type: int = 0) -> None:
+    """Upload a plan: the mission (mission_type 0) or the fence (1)."""
     before = len(v.texts)
     try:
-        v.upload_mission(items, timeout_s=timeout_s)
+        v.upload_mission(items, mission_type, timeout_s=timeout_s)
     except LinkLost:
         raise
     except RuntimeError as exc:
         raise _transfer_failed(v, before, exc) from None
 
 
-def download(v: VehicleConnection, timeout_s: float) -> list[MissionItem]:
+def download(v: VehicleConnection, timeout_s: float, mission_type: int = 0) -> list[MissionItem]:
     before = len(v.texts)
     try:
-        return v.download_mission(timeout_s=timeout_s)
+        return v.download_mission(mission_type, timeout_s=timeout_s)
     except LinkLost:
         raise
     except RuntimeError as exc:
         raise _transfer_failed(v, before, exc) from None
 
 
-def clear(v: VehicleConnection, timeout_s: float) -> None:
+def clear(v: VehicleConnection, timeout_s: float, mission_type: int = 0) -> None:
     before = len(v.texts)
     try:
-        v.clear_mission(timeout_s=timeout_s)
+        v.clear_mission(mission_type, timeout_s=timeout_s)
     except LinkLost:
         raise
     except RuntimeError as exc:

@@ -3,8 +3,10 @@
 Each item is a "SimpleItem" with its MAVLink `command`, `frame`, `autoContinue`, `doJumpId` (seq + 1)
 and seven `params`: param1-4, then x, y and z as MISSION_ITEM_INT defines them - degrees for global
 frames (wire / 1e7), metres for local ones (wire / 1e4), and the raw integers for MAV_FRAME_MISSION (our
-helix's axis code and micro-radians). NaN travels as null, as QGC writes it. The geofence and rally
-sections are written empty (the vehicle keeps none). `plannedHomePosition` is the vehicle's home.
+helix's axis code and micro-radians). NaN travels as null, as QGC writes it. `plannedHomePosition` is
+the vehicle's home. The geoFence section (QGC's polygons and circles, lat/lon, inclusion or exclusion)
+is read and written by `plan_to_fence_items` / `fence_items_to_plan` (`quav-gcs fence`); rally points
+are written empty.
 
 Reading refuses what the vehicle could not fly, naming the file, the item and the field: a
 ComplexItem (survey, corridor: QGC expands them itself only when it uploads), missing or mistyped
@@ -22,7 +24,7 @@ from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_encoding import check_item
 from quav_autopilot.link.mission_items import MissionItem, position_scale
 
-__all__ = ["items_to_plan", "plan_to_items", "DEFAULT_HOME"]
+__all__ = ["items_to_plan", "plan_to_items", "plan_to_fence_items", "fence_items_to_plan", "DEFAULT_HOME"]
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)      # the autopilot's default home (autopilot.toml)
 MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR = 12, 2
@@ -124,3 +126,86 @@ def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
             raise _item_error(source, i, problem)
         items.append(item)
     return items
+
+
+# ---- the geoFence section ---------------------------------------------------------------------------
+
+def _latlon(v: Any, source: str, field: str) -> tuple[float, float]:
+    if not (isinstance(v, list) and len(v) >= 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                        and math.isfinite(c) for c in v[:2])):
+        raise _error(source, field, f"must be [latitude, longitude] in degrees, got {v!r}")
+    lat, lon = float(v[0]), float(v[1])
+    if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
+        raise _error(source, field, f"latitude/longitude out of range: {lat}, {lon}")
+    return lat, lon
+
+
+def _inclusion(z: dict, source: str, field: str) -> bool:
+    inc = z.get("inclusion", True)
+    if not isinstance(inc, bool):
+        raise _error(source, f"{field}.inclusion", f"must be true or false, got {inc!r}")
+    return inc
+
+
+def plan_to_fence_items(text: str, source: str = "") -> list[MissionItem]:
+    """The FENCE plan of a .plan file's geoFence section (QGC's polygons and circles), in lat/lon
+    (MAV_FRAME_GLOBAL_INT), numbered 0..n-1. An absent or empty section is an empty fence."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise _error(source, f"line {exc.lineno}", f"not JSON: {exc.msg}") from None
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise _error(source, "fileType", 'not a QGroundControl plan (fileType must be "Plan")')
+    fence = doc.get("geoFence", {})
+    if not isinstance(fence, dict):
+        raise _error(source, "geoFence", "must be an object")
+    out: list[tuple[int, float, float, float]] = []      # (command, param1, lat, lon)
+    polygons, circles = fence.get("polygons", []), fence.get("circles", [])
+    if not isinstance(polygons, list) or not isinstance(circles, list):
+        raise _error(source, "geoFence", "polygons and circles must be lists")
+    for i, z in enumerate(polygons):
+        where = f"geoFence.polygons[{i}]"
+        if not isinstance(z, dict) or not isinstance(z.get("polygon"), list) or len(z["polygon"]) < 3:
+            raise _error(source, f"{where}.polygon", "must be a list of at least 3 [lat, lon] vertices")
+        cmd = (mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if _inclusion(z, source, where)
+               else mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+        n = len(z["polygon"])
+        out += [(cmd, float(n), *_latlon(v, source, f"{where}.polygon[{k}]")) for k, v in enumerate(z["polygon"])]
+    for i, z in enumerate(circles):
+        where = f"geoFence.circles[{i}]"
+        c = z.get("circle") if isinstance(z, dict) else None
+        if not isinstance(c, dict):
+            raise _error(source, f"{where}.circle", "must be an object with center and radius")
+        r = c.get("radius")
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (math.isfinite(r) and r > 0):
+            raise _error(source, f"{where}.circle.radius", f"must be a number of metres > 0, got {r!r}")
+        cmd = mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if _inclusion(z, source, where) else mi.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+        out.append((cmd, float(r), *_latlon(c.get("center"), source, f"{where}.circle.center")))
+    return [MissionItem(seq, mi.MAV_FRAME_GLOBAL_INT, cmd, param1=p1, x=round(lat * 1e7), y=round(lon * 1e7),
+                        mission_type=mi.MAV_MISSION_TYPE_FENCE) for seq, (cmd, p1, lat, lon) in enumerate(out)]
+
+
+def fence_items_to_plan(items: Sequence[MissionItem], home_lla: Sequence[float] = DEFAULT_HOME) -> str:
+    """A .plan file holding a FENCE plan (global-frame polygons and circles) in its geoFence section, with
+    an empty mission. Local-frame fence items are not written (QGC keeps fences in lat/lon)."""
+    polygons, circles = [], []
+    i = 0
+    while i < len(items):
+        it = items[i]
+        inclusion = it.command in (mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION)
+        if it.frame not in mi.GLOBAL_FRAMES:
+            raise _error("<fence>", f"item {i}", f"frame {it.frame}: only global-frame fences go into a .plan")
+        if it.command in (mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            n = max(1, int(it.param1))
+            group = items[i:i + n]
+            polygons.append({"inclusion": inclusion, "version": 1,
+                             "polygon": [[g.x * 1e-7, g.y * 1e-7] for g in group]})
+            i += len(group)
+            continue
+        if it.command in (mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, mi.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            circles.append({"inclusion": inclusion, "version": 1,
+                            "circle": {"center": [it.x * 1e-7, it.y * 1e-7], "radius": float(it.param1)}})
+        i += 1
+    plan = json.loads(items_to_plan([], home_lla))
+    plan["geoFence"] = {"version": 2, "circles": circles, "polygons": polygons}
+    return json.dumps(plan, indent=2, allow_nan=False) + "\n"

@@ -4,6 +4,7 @@ running ~10x faster than the wall clock (no plant, a state estimate held at the 
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import threading
@@ -347,6 +348,55 @@ def test_calibrate_shows_progress_then_the_offsets_and_refuses_when_armed(capsys
     assert gcs(capsys, vehicle, "arm")[0] == 0
     code, _, err = gcs(capsys, vehicle, "calibrate", "accel")
     assert code == 1 and "accel calibration refused: DENIED (calibration: disarm first)" in err
+
+
+def fence_plan(tmp_path, half_m: float, inclusion: bool = True, name: str = "fence.plan"):
+    """A QGC .plan whose geoFence is a square of +-half_m about the default home (where the fake vehicle is)."""
+    from gcs_tools.plan_files import DEFAULT_HOME
+    lat, lon = DEFAULT_HOME[:2]
+    dlat, dlon = half_m / 111_195.0, half_m / (111_195.0 * math.cos(math.radians(lat)))
+    square = [[lat - dlat, lon - dlon], [lat - dlat, lon + dlon], [lat + dlat, lon + dlon], [lat + dlat, lon - dlon]]
+    doc = {"fileType": "Plan", "version": 1, "mission": {"version": 2, "items": []},
+           "geoFence": {"version": 2, "circles": [], "polygons": [{"inclusion": inclusion, "version": 1,
+                                                                   "polygon": square}]}}
+    f = tmp_path / name
+    f.write_text(json.dumps(doc))
+    return f
+
+
+def test_fence_upload_download_clear_and_what_it_does_to_arming(tmp_path, capsys, vehicle):
+    code, out, err = gcs(capsys, vehicle, "fence", "upload", str(fence_plan(tmp_path, 10.0)))
+    assert code == 0 and "(1 polygon, 0 circles)" in out, err
+    zones = vehicle.sup.fence.zones
+    assert len(zones) == 1 and zones[0].inclusion and len(zones[0].vertices) == 4
+    assert max(abs(c) for v in zones[0].vertices for c in v) == pytest.approx(10.0, abs=0.05)
+    code, out, err = gcs(capsys, vehicle, "fence", "download", "-o", str(tmp_path / "back.plan"))
+    assert code == 0 and "1 polygon" in out, err
+    back = json.loads((tmp_path / "back.plan").read_text())["geoFence"]["polygons"][0]["polygon"]
+    sent = json.loads(fence_plan(tmp_path, 10.0).read_text())["geoFence"]["polygons"][0]["polygon"]
+    assert back == [[pytest.approx(a, abs=1e-7), pytest.approx(b, abs=1e-7)] for a, b in sent]
+    # the vehicle (at home) inside an exclusion square: arming is refused, saying why
+    assert gcs(capsys, vehicle, "fence", "upload", str(fence_plan(tmp_path, 3.0, inclusion=False)))[0] == 0
+    time.sleep(0.2)
+    code, _, err = gcs(capsys, vehicle, "arm")
+    assert code == 1 and "pre-arm: geofence: inside an exclusion polygon" in err
+    code, out, err = gcs(capsys, vehicle, "fence", "clear")
+    assert code == 0 and "cleared the fence" in out and not vehicle.sup.fence_active
+    assert gcs(capsys, vehicle, "arm")[0] == 0
+
+
+def test_bad_fence_files_are_exit_2_naming_the_field(tmp_path, capsys):
+    f = tmp_path / "bad.plan"
+    f.write_text(json.dumps({"fileType": "Plan", "geoFence": {"polygons": [{"polygon": [[1, 2], [3, 4]]}]}}))
+    code, _, err = run(capsys, "fence", "upload", str(f))
+    assert code == 2 and "geoFence.polygons[0].polygon" in err and "at least 3" in err
+    f.write_text(json.dumps({"fileType": "Plan", "geoFence": {"circles": [{"circle": {"center": [1, 2],
+                                                                                        "radius": -5}}]}}))
+    code, _, err = run(capsys, "fence", "upload", str(f))
+    assert code == 2 and "geoFence.circles[0].circle.radius" in err
+    f.write_text(json.dumps({"fileType": "Plan", "mission": {"items": []}}))
+    code, _, err = run(capsys, "fence", "upload", str(f))
+    assert code == 2 and "no geoFence" in err
 
 
 def test_modes_by_any_name(capsys, vehicle):
