@@ -230,11 +230,7 @@ def cmd_offline_log(args) -> int:
     try:
         if args.command == "report":
             text = format_report(build_report(load_run(args.log)), args.format)
-            if args.output:
-                Path(args.output).write_text(text)
-                _say(f"report of {args.log} written to {args.output}")
-            else:
-                sys.stdout.write(text)
+            _write_or_print(text, args.output, f"report of {args.log} written to {args.output}")
         elif args.command == "compare":
             a, b = build_report(load_run(args.a)), build_report(load_run(args.b))
             sys.stdout.write(format_compare(compare(a, b), args.format))
@@ -264,6 +260,15 @@ def _fence_file(path: str) -> list:
     if not items:
         raise UsageError(f"{path}: no geoFence polygons or circles (use 'fence clear' to clear)")
     return items
+
+
+def _write_or_print(text: str, output: str | None, said: str) -> None:
+    """A download to its -o file (then `said`), or to stdout."""
+    if output:
+        Path(output).write_text(text)
+        _say(said)
+    else:
+        sys.stdout.write(text)
 
 
 def _zones(items) -> str:
@@ -328,12 +333,8 @@ def _run_online(args) -> int:
             elif sub == "download":
                 got = c.download(v, _timeout(args, "transfer"))
                 fmt = args.format or (format_of(args.output) if args.output else "wpl")
-                text = items_to_text(got, fmt, args.output or "<download>")
-                if args.output:
-                    Path(args.output).write_text(text)
-                    _say(f"downloaded {len(got)} items from system {args.sysid} to {args.output} as {fmt}")
-                else:
-                    sys.stdout.write(text)
+                _write_or_print(items_to_text(got, fmt, args.output or "<download>"), args.output,
+                                f"downloaded {len(got)} items from system {args.sysid} to {args.output} as {fmt}")
             else:
                 c.clear(v, _timeout(args, "transfer"))
                 _say(f"cleared the mission of system {args.sysid}")
@@ -352,12 +353,8 @@ def _run_online(args) -> int:
             elif sub == "download":
                 from .plan_files import fence_items_to_plan
                 got = c.download(v, _timeout(args, "transfer"), FENCE)
-                text = fence_items_to_plan(got)
-                if args.output:
-                    Path(args.output).write_text(text)
-                    _say(f"downloaded the fence of system {args.sysid} ({_zones(got)}) to {args.output}")
-                else:
-                    sys.stdout.write(text)
+                _write_or_print(fence_items_to_plan(got), args.output,
+                                f"downloaded the fence of system {args.sysid} ({_zones(got)}) to {args.output}")
             else:
                 c.clear(v, _timeout(args, "transfer"), FENCE)
                 _say(f"cleared the fence of system {args.sysid}")

@@ -85,15 +85,19 @@ def _wire_xy(v: float, frame: int, source: str, field: str, item: int) -> int:
     return wire
 
 
-def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
-    from .mission_files import _item_error
+def _read_plan(text: str, source: str) -> dict:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise _error(source, f"line {exc.lineno}", f"not JSON: {exc.msg}") from None
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise _error(source, "fileType", 'not a QGroundControl plan (fileType must be "Plan")')
-    mission = doc.get("mission")
+    return doc
+
+
+def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
+    from .mission_files import _item_error
+    mission = _read_plan(text, source).get("mission")
     if not isinstance(mission, dict) or not isinstance(mission.get("items"), list):
         raise _error(source, "mission.items", "missing or not a list")
     items: list[MissionItem] = []
@@ -150,13 +154,7 @@ def _inclusion(z: dict, source: str, field: str) -> bool:
 def plan_to_fence_items(text: str, source: str = "") -> list[MissionItem]:
     """The FENCE plan of a .plan file's geoFence section (QGC's polygons and circles), in lat/lon
     (MAV_FRAME_GLOBAL_INT), numbered 0..n-1. An absent or empty section is an empty fence."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise _error(source, f"line {exc.lineno}", f"not JSON: {exc.msg}") from None
-    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
-        raise _error(source, "fileType", 'not a QGroundControl plan (fileType must be "Plan")')
-    fence = doc.get("geoFence", {})
+    fence = _read_plan(text, source).get("geoFence", {})
     if not isinstance(fence, dict):
         raise _error(source, "geoFence", "must be an object")
     out: list[tuple[int, float, float, float]] = []      # (command, param1, lat, lon)
