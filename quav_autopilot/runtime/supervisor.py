@@ -156,17 +156,21 @@ class Supervisor:
         return self.fence.breach(p, c.home, c.fence_max_hor, c.fence_max_ver) if self.fence_active else None
 
     def _path_violation(self, plan, seqs: list[int], step_s: float = 0.25) -> str | None:
-        """Where a plan's reference would leave the fence (sampled every step_s), or None."""
+        """Where a plan's reference would leave the fence (sampled every step_s), or None. A plan that
+        starts outside (the vehicle is in breach) may fly back in; it must not leave again."""
         n = max(1, int(math.ceil(plan.duration / step_s)))
+        inside = False
         for k in range(n + 1):
             tau = min(k * step_s, plan.duration)
             ref = plan.sample(tau)
             why = self._fence_violation(ref.p)
-            if why is not None:
+            if why is None:
+                inside = True
+            elif inside:
                 seq = seqs[ref.segment] if 0 <= ref.segment < len(seqs) else -1
-                item = f"item {seq}" if seq >= 0 else "the climb to it"
+                item = f"item {seq}" if seq >= 0 else "the climb or brake before it"
                 return f"{item} leaves the geofence {tau:.1f} s in ({why})"
-        return None
+        return None if inside else "the whole plan is outside the geofence"
 
     def _check_fence(self, s: VehicleState) -> None:
         """On entering a breach: say so, and in flight act as `fence_action` says (once per breach)."""

@@ -181,3 +181,11 @@ def test_a_mission_that_would_leave_the_fence_is_refused_at_its_start():
     assert "outside every inclusion zone" in why and sup.mode == Mode.HOLD
     sup.set_plan([wp(0, 3.0), wp(1, -4.0)])
     assert sup.start_mission(0.0, s, 0) == (Result.ACCEPTED, "mission started")
+    # from outside (in breach): a plan back in is flown, one that stays out is not
+    s = state(1.0, (8.0, 0.0, -2.0))
+    sup.observe(s)
+    sup.hold(1.0, s)
+    sup.set_plan([wp(0, 2.0)])
+    assert sup.start_mission(1.0, s, 0) == (Result.ACCEPTED, "mission started")
+    sup.set_plan([wp(0, 9.0)])
+    assert sup.start_mission(1.0, s, 0) == (Result.DENIED, "mission: the whole plan is outside the geofence")
