@@ -123,7 +123,7 @@ def command(v: VehicleConnection, cmd: int, params, what: str, timeout_s: float,
     try:
         result = v.command(cmd, params, timeout_s=timeout_s / 4.0, retries=3, on_progress=on_progress)
     except CommandFailed as exc:
-        if exc.result is None and "progress" in str(exc):
+        if exc.in_progress:
             raise Refused(f"{what}: the vehicle stopped reporting progress for {timeout_s:g} s "
                           f"(vehicle time)") from None
         raise Refused(f"{what}: no COMMAND_ACK from the vehicle within {timeout_s:g} s "

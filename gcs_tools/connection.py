@@ -34,8 +34,10 @@ class LinkLost(RuntimeError):
 
 
 class CommandFailed(RuntimeError):
-    def __init__(self, command: int, result: int | None, text: str = ""):
-        self.command, self.result = command, result
+    """No (final) answer, or `result`; `in_progress`: it had answered IN_PROGRESS, then went quiet."""
+
+    def __init__(self, command: int, result: int | None, text: str = "", in_progress: bool = False):
+        self.command, self.result, self.in_progress = command, result, in_progress
         name = "no answer" if result is None else MAV_RESULT_NAMES.get(result, str(result))
         super().__init__(f"command {command}: {name}" + (f" ({text})" if text else ""))
 
@@ -172,7 +174,7 @@ class VehicleConnection:
         while True:
             if not self.wait(lambda: any(a.command == command for a in self.acks), patience):
                 if in_progress:
-                    raise CommandFailed(command, None, "progress reports stopped")
+                    raise CommandFailed(command, None, "progress reports stopped", in_progress=True)
                 confirmation += 1
                 if confirmation > retries:
                     raise CommandFailed(command, None)

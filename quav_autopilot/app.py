@@ -172,15 +172,11 @@ class Autopilot:
                                 (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
                                 (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
 
-    def _calibrated_imu(self, hs) -> tuple:
-        (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off
-        return (hs.time_usec, (hs.xacc - ax, hs.yacc - ay, hs.zacc - az), (hs.xgyro - gx, hs.ygyro - gy, hs.zgyro - gz),
-                (hs.xmag, hs.ymag, hs.zmag), hs.abs_pressure, hs.diff_pressure, hs.pressure_alt, hs.temperature,
-                hs.fields_updated)
-
     def _take_imu_offsets(self) -> None:
         self._gyro_off = tuple(self.cfg.imu["gyro_offset"])
         self._accel_off = tuple(self.cfg.imu["accel_offset"])
+        if self.gcs is not None and hasattr(self.gcs, "outputs"):
+            self.gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
 
     def _on_inertial(self, sample_us, imu, gt_rec, now_us):
         """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
@@ -333,8 +329,8 @@ class Autopilot:
             c = self.controller
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)
-            if self._last_imu is not None and self.gcs is not None and hasattr(self.gcs, "outputs"):
-                self.gcs.outputs.imu = self._calibrated_imu(self._last_imu)
+            if self.gcs is not None and hasattr(self.gcs, "outputs"):
+                self.gcs.outputs.imu = self._last_imu      # HIGHRES_IMU applies the offsets, if it is on
             if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
                 self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p,
                                         c.outer.error, c.f_hat, c.tau_hat, self.supervisor.progress(now))
@@ -359,6 +355,7 @@ class Autopilot:
         self.gcs = gcs
         if hasattr(gcs, "outputs"):
             gcs.outputs.battery = self.battery
+            gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
         if hasattr(gcs, "attach_calibration"):
             gcs.attach_calibration(self.calibration)
 

@@ -60,9 +60,11 @@ class Outputs:
     tau_hat: tuple = (0.0, 0.0, 0.0)
     progress: tuple = (0.0, 0.0, 0.0)      # elapsed [s], duration [s], fraction of the plan in force
     battery: object = None
-    #: the latest IMU sample with the calibration offsets applied: (time_usec, accel, gyro, mag,
-    #: abs_pressure [hPa], diff_pressure, pressure_alt [m], temperature [degC], fields_updated)
-    imu: tuple | None = None
+    #: the latest raw IMU sample (a HIL_SENSOR record: time_usec, xacc.., xgyro.., xmag.., abs_pressure,
+    #: diff_pressure, pressure_alt, temperature, fields_updated) and the calibration offsets (accel, gyro)
+    #: HIGHRES_IMU takes off it; applied only when the message is built
+    imu: object = None
+    imu_offsets: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     valid: bool = False
     extra: dict = field(default_factory=dict)
 
@@ -158,11 +160,13 @@ def debug_vect(mav, now: float, s, out: Outputs, home_lla, home_ned):
 
 def highres_imu(mav, now: float, s, out: Outputs, home_lla, home_ned):
     """The vehicle's calibrated IMU (what the IMU-aided state source uses), stamped with its sample time."""
-    imu = out.imu
-    if imu is None:
+    h = out.imu
+    if h is None:
         return None
-    t_us, acc, gyro, mag, p_abs, p_diff, p_alt, temp, fields = imu
-    return mav.highres_imu_encode(t_us, *acc, *gyro, *mag, p_abs, p_diff, p_alt, temp, fields & 0x1FFF)
+    (ax, ay, az), (gx, gy, gz) = out.imu_offsets
+    return mav.highres_imu_encode(h.time_usec, h.xacc - ax, h.yacc - ay, h.zacc - az, h.xgyro - gx, h.ygyro - gy,
+                                  h.zgyro - gz, h.xmag, h.ymag, h.zmag, h.abs_pressure, h.diff_pressure,
+                                  h.pressure_alt, h.temperature, h.fields_updated & 0x1FFF)
 
 
 BUILDERS = {MSG_VFR_HUD: vfr_hud, MSG_GPS_RAW_INT: gps_raw_int, MSG_ATTITUDE_QUATERNION: attitude_quaternion,

@@ -83,10 +83,13 @@ def test_highres_imu_is_off_by_default_and_reports_the_calibrated_sample():
     link = link_with_state()
     assert link.interval_us("HIGHRES_IMU") is None              # off unless requested, as on PX4
     assert one(link, "HIGHRES_IMU") is None                     # no IMU sample yet
-    link.outputs.imu = (1_234_000, (0.1, 0.2, -9.7), (0.01, 0.02, 0.03), (0.2, 0.0, 0.4), 1013.0, 0.0, 12.0,
-                        25.0, 0xFFFF)
+    from types import SimpleNamespace
+    link.outputs.imu = SimpleNamespace(time_usec=1_234_000, xacc=0.1, yacc=0.2, zacc=-9.7, xgyro=0.01, ygyro=0.02,
+                                       zgyro=0.03, xmag=0.2, ymag=0.0, zmag=0.4, abs_pressure=1013.0,
+                                       diff_pressure=0.0, pressure_alt=12.0, temperature=25.0, fields_updated=0xFFFF)
+    link.outputs.imu_offsets = ((0.05, 0.0, 0.1), (0.0, 0.0, 0.01))       # raw minus the calibration
     m = mavlink.MAVLink(None).decode(bytearray(link.encode(one(link, "HIGHRES_IMU"))))
-    assert m.time_usec == 1_234_000 and (m.xacc, m.zacc, m.zgyro) == pytest.approx((0.1, -9.7, 0.03))
+    assert m.time_usec == 1_234_000 and (m.xacc, m.zacc, m.zgyro) == pytest.approx((0.05, -9.8, 0.02))
     assert (m.abs_pressure, m.pressure_alt, m.temperature) == pytest.approx((1013.0, 12.0, 25.0))
     assert m.fields_updated == 0x1FFF                           # only the defined bits
 
