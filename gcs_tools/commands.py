@@ -200,8 +200,19 @@ def calibrate(v: VehicleConnection, kind: str, timeout_s: float,
     if kind not in CALIBRATIONS:
         raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {kind!r}")
     what = "cancel calibration" if kind == "cancel" else f"{kind} calibration"
-    texts = command(v, MAV_CMD_PREFLIGHT_CALIBRATION, CALIBRATIONS[kind], what, timeout_s, on_progress)
+    before = len(v.texts)
+    command(v, MAV_CMD_PREFLIGHT_CALIBRATION, CALIBRATIONS[kind], what, timeout_s, on_progress)
+    texts = _texts_since(v, before)
+    if any(t.startswith(_CAL_STARTED) for t in texts):
+        # a vehicle speaking PX4's [cal] protocol ends a run with its result line; the ACK is no
+        # promise that the line (and the offsets before it) arrived first, so wait for it
+        v.wait(lambda: any(t.startswith(_CAL_ENDED) for t in _texts_since(v, before)), timeout_s)
+        texts = _texts_since(v, before)
     return [t for t in texts if not t.startswith("[cal] progress")]
+
+
+_CAL_STARTED = "[cal] calibration started"
+_CAL_ENDED = ("[cal] calibration done", "[cal] calibration failed", "[cal] calibration cancelled")
 
 
 # ---------------------------------------------------------------------------------------- missions

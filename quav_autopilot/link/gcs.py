@@ -933,10 +933,11 @@ class GcsLink:
     def tick(self, now: float) -> list:
         """Messages due at `now`: protocol retries, supervisor events, then the streams that are due."""
         out = self.mission.tick(now)
-        if self._jobs:
-            out.extend(self._poll_jobs(now))
+        answers = self._poll_jobs(now) if self._jobs else []
         out.extend(self.params.tick(now))
+        # what a job said while finishing (its result text) goes out before the job's final ACK
         out.extend(self._drain_events(now))
+        out.extend(answers)
         sent_now = {m.get_msgId() for m in out}
         now_us = int(round(now * 1e6))
         for msgid, group in self._streams.items():

@@ -204,6 +204,8 @@ class FakeVehicle:
         self.mav.robust_parsing = True
         self.stop_flag = threading.Event()
         self.frozen = False                   # True: the clock stops (telemetry stops with it)
+        self.texts_late = False               # True: STATUSTEXTs go out one cycle after what came with them
+        self._late: list = []
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def __enter__(self):
@@ -236,6 +238,9 @@ class FakeVehicle:
                 for m in self.mav.parse_buffer(data) or []:
                     out += self.link.handle(m, self.now)
             out += self.link.tick(self.now) if not self.frozen else []
+            if self.texts_late:       # as a vehicle may order them (or the network deliver them)
+                out, self._late = self._late + [m for m in out if m.get_type() != "STATUSTEXT"], \
+                    [m for m in out if m.get_type() == "STATUSTEXT"]
             for m in out:
                 buf = self.link.encode(m)
                 for a in {self.dest, *self.peers}:
@@ -348,6 +353,14 @@ def test_calibrate_shows_progress_then_the_offsets_and_refuses_when_armed(capsys
     assert gcs(capsys, vehicle, "arm")[0] == 0
     code, _, err = gcs(capsys, vehicle, "calibrate", "accel")
     assert code == 1 and "accel calibration refused: DENIED (calibration: disarm first)" in err
+
+
+def test_calibrate_waits_for_the_result_text_that_comes_after_the_final_ack(capsys, vehicle):
+    vehicle.texts_late = True
+    code, out, err = gcs(capsys, vehicle, "calibrate", "gyro")
+    assert code == 0, err
+    assert out.splitlines()[-1] == ("gyro calibrated (vehicle: [cal] calibration started: 2 gyro; "
+                                    "gyro offsets +0.0100 -0.0200 +0.0050 rad/s; [cal] calibration done: gyro)")
 
 
 def fence_plan(tmp_path, half_m: float, inclusion: bool = True, name: str = "fence.plan"):

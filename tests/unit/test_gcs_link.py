@@ -802,6 +802,17 @@ def test_calibration_reports_in_progress_then_the_result_to_its_sender():
     assert rig.link.commands_by_result == {"IN_PROGRESS": 1, "ACCEPTED": 1}
 
 
+def test_a_finished_calibration_says_its_offsets_and_result_before_its_final_ack():
+    # a GCS that stops listening at the final ACK must already have the texts that explain it
+    rig = calibrating_rig(1.0)
+    rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
+    out = run_imu(rig, 1.2)
+    final = max(i for i, m in enumerate(out) if m.get_type() == "COMMAND_ACK")
+    assert out[final].result == ACCEPTED
+    said = [m.text for m in out[:final] if m.get_type() == "STATUSTEXT"]
+    assert said[-2:] == ["gyro offsets +0.0100 -0.0200 +0.0050 rad/s", "[cal] calibration done: gyro"]
+
+
 def test_a_retransmission_while_running_gets_its_progress_and_is_not_restarted():
     rig = calibrating_rig(2.0)
     rig.command(gcs.MAV_CMD_PREFLIGHT_CALIBRATION, 1.0)
