@@ -44,14 +44,20 @@ SCHEMA = {
         "control_hz": Field("float", default=1000.0, lo=50.0, hi=10000.0, doc="Hz"),
         "outer_divider": Field("int", default=1, lo=1, hi=100),
     },
-    "outer": _loop("x y z"),
+    "outer": {**_loop("x y z"),
+              "max_tilt": Field("float", default=3.2, lo=0.05, hi=3.2,
+                                doc="rad, largest tilt the position loop may ask for (>= 1.5: no limit)"),
+              "max_feedback_acc": Field("float", default=1e9, lo=0.01, hi=1e9,
+                                        doc="m/s^2, bound of the horizontal feedback acceleration (>= 1e6: none)")},
     "inner": _loop("roll pitch yaw"),
     "reference_filter": {
-        "kind": Field("str", default="difference", choices=("difference", "filter", "feedforward")),
+        "kind": Field("str", default="difference", choices=("difference", "filter", "feedforward", "shaped")),
         "omega_n": Field("float", default=300.0, lo=1.0, hi=1e5, doc="rad/s"),
         "zeta": Field("float", default=1.0, lo=0.05, hi=10.0),
         "max_rate": Field("float", default=3.0, lo=0.01, hi=1e6, doc="rad/s, limit of phi_d/theta_d rates"),
         "max_acc": Field("float", default=30.0, lo=0.01, hi=1e9, doc="rad/s^2, limit of their accelerations"),
+        "authority": Field("float", default=0.5, lo=0.01, hi=1.0,
+                           doc='"shaped": acceleration limits as this fraction of the hover roll/pitch authority'),
     },
     "estimator": {
         "coefficients": Field("floats", default=(100.0,), lo=1e-9, hi=1e12, doc="c0..c_{r-1}"),
@@ -61,6 +67,8 @@ SCHEMA = {
     "mixer": {
         "omega_min": Field("float", default=0.0, lo=0.0, hi=1e4, doc="rad/s"),
         "omega_max": Field("float", default=1000.0, lo=1.0, hi=1e4, doc="rad/s"),
+        "anti_windup": Field("bool", default=True,
+                             doc="freeze the ISMC integrals an unreachable demand would wind up"),
     },
 }
 
@@ -83,11 +91,15 @@ class ControllerConfig:
     filter_zeta: float
     filter_max_rate: float
     filter_max_acc: float
+    filter_authority: float
     estimator_coefficients: tuple[float, ...]
     estimator_feedback: bool
     torque_model: str
     omega_min: float
     omega_max: float
+    max_tilt: float
+    max_feedback_acc: float
+    anti_windup: bool
     raw: Mapping[str, Any]
 
     @property
@@ -118,10 +130,11 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
         outer=gains(c["outer"]), inner=gains(c["inner"]),
         filter_kind=c["reference_filter"]["kind"], filter_omega_n=c["reference_filter"]["omega_n"],
         filter_zeta=c["reference_filter"]["zeta"], filter_max_rate=c["reference_filter"]["max_rate"],
-        filter_max_acc=c["reference_filter"]["max_acc"],
+        filter_max_acc=c["reference_filter"]["max_acc"], filter_authority=c["reference_filter"]["authority"],
         estimator_coefficients=c["estimator"]["coefficients"],
         estimator_feedback=c["estimator"]["feedback"], torque_model=c["estimator"]["torque_model"],
-        omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"], raw=raw,
+        omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"],
+        max_tilt=c["outer"]["max_tilt"], max_feedback_acc=c["outer"]["max_feedback_acc"], anti_windup=c["mixer"]["anti_windup"], raw=raw,
     )
 
 

@@ -7,7 +7,7 @@ the paper's eps is 1). The integral starts at 0 when the law is reset.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import asin, atan, cos, sin, sqrt, tanh
+from math import asin, atan, cos, sin, sqrt, tan, tanh
 
 from .euler_model import body_rates, qdot_times, solve_qt, wrap_pi
 
@@ -33,17 +33,23 @@ class OuterISMC:
     theta_d = atan((mu_x c_psi + mu_y s_psi)/(mu_z - g))  (psi_d where the paper's eq. 32 has phi_d).
     """
 
-    __slots__ = ("gains", "mass", "g", "dt", "ix", "iy", "iz", "sigma", "error", "error_rate", "mu")
+    __slots__ = ("gains", "mass", "g", "dt", "ix", "iy", "iz", "sigma", "error", "error_rate", "mu", "prev_i",
+                 "max_tilt", "max_feedback_acc", "tilt_limited")
 
-    def __init__(self, gains: SlidingGains, mass: float, g: float, dt: float):
+    def __init__(self, gains: SlidingGains, mass: float, g: float, dt: float, max_tilt: float = float("inf"),
+                 max_feedback_acc: float = float("inf")):
         self.gains = gains
         self.mass = mass
         self.g = g
         self.dt = dt
+        self.max_tilt = max_tilt
+        self.max_feedback_acc = max_feedback_acc
         self.reset()
 
     def reset(self) -> None:
         self.ix = self.iy = self.iz = 0.0
+        self.prev_i: Vec3 = (0.0, 0.0, 0.0)
+        self.tilt_limited = False
         self.sigma: Vec3 = (0.0, 0.0, 0.0)
         self.error: Vec3 = (0.0, 0.0, 0.0)
         self.error_rate: Vec3 = (0.0, 0.0, 0.0)
@@ -57,6 +63,7 @@ class OuterISMC:
         dt, m = self.dt, self.mass
         ex, ey, ez = p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2]
         dx, dy, dz = v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2]
+        self.prev_i = (self.ix, self.iy, self.iz)
         self.ix += ex * dt
         self.iy += ey * dt
         self.iz += ez * dt
@@ -69,8 +76,43 @@ class OuterISMC:
         self.sigma = (sx, sy, sz)
         self.error = (ex, ey, ez)
         self.error_rate = (dx, dy, dz)
+        self.tilt_limited = False
+        if self.max_feedback_acc < 1e6:
+            # the horizontal feedback part (all but the planned a_d and the estimate -f_hat/m) is bounded:
+            # large errors then meet a low-gain loop the attitude can follow (see the module doc)
+            bx, by = mx - a_d[0] + f_hat[0] / m, my - a_d[1] + f_hat[1] / m
+            b = sqrt(bx * bx + by * by)
+            if b > self.max_feedback_acc:
+                self.tilt_limited = True
+                k = self.max_feedback_acc / b - 1.0
+                mx, my = mx + k * bx, my + k * by
         self.mu = (mx, my, mz)
+        if self.max_tilt < 1.5:
+            return self._tilt_limited(mx, my, mz, yaw_d)
         return thrust_attitude(mx, my, mz, yaw_d, m, self.g)
+
+    def _tilt_limited(self, mx: float, my: float, mz: float, yaw: float) -> tuple[float, float, float]:
+        """Eq. (31-32) with the horizontal part of mu scaled down so that the thrust axis stays within
+        max_tilt of the vertical (the vertical part, which holds the vehicle up, is kept)."""
+        mzg = mz - self.g
+        if mzg > -1e-3:
+            mzg = -1e-3
+        h = sqrt(mx * mx + my * my)
+        limit = -mzg * tan(self.max_tilt)
+        if h > limit:
+            self.tilt_limited = True
+            k = limit / h
+            mx, my = mx * k, my * k
+        return thrust_attitude(mx, my, mzg + self.g, yaw, self.mass, self.g)
+
+    def hold_integrals(self, axes: tuple[bool, bool, bool]) -> None:
+        """Undo this step's integration on the axes given (conditional integration, see cascade.py)."""
+        if axes[0]:
+            self.ix = self.prev_i[0]
+        if axes[1]:
+            self.iy = self.prev_i[1]
+        if axes[2]:
+            self.iz = self.prev_i[2]
 
 
 def thrust_attitude(mx: float, my: float, mz: float, yaw: float, m: float, g: float) -> tuple[float, float, float]:
@@ -98,7 +140,7 @@ class InnerISMC:
     mission) and a wrapped measured yaw agree.
     """
 
-    __slots__ = ("gains", "inertia", "dt", "i_phi", "i_theta", "i_psi", "sigma", "error", "error_rate")
+    __slots__ = ("gains", "inertia", "dt", "i_phi", "i_theta", "i_psi", "sigma", "error", "error_rate", "prev_i")
 
     def __init__(self, gains: SlidingGains, inertia: Vec3, dt: float):
         self.gains = gains
@@ -108,6 +150,7 @@ class InnerISMC:
 
     def reset(self) -> None:
         self.i_phi = self.i_theta = self.i_psi = 0.0
+        self.prev_i: Vec3 = (0.0, 0.0, 0.0)
         self.sigma: Vec3 = (0.0, 0.0, 0.0)
         self.error: Vec3 = (0.0, 0.0, 0.0)
         self.error_rate: Vec3 = (0.0, 0.0, 0.0)
@@ -122,6 +165,7 @@ class InnerISMC:
         phi, theta = eta[0], eta[1]
         e1, e2, e3 = phi - eta_d[0], theta - eta_d[1], wrap_pi(eta[2] - eta_d[2])
         d1, d2, d3 = eta_dot[0] - eta_dot_d[0], eta_dot[1] - eta_dot_d[1], eta_dot[2] - eta_dot_d[2]
+        self.prev_i = (self.i_phi, self.i_theta, self.i_psi)
         self.i_phi += e1 * dt
         self.i_theta += e2 * dt
         self.i_psi += e3 * dt
@@ -149,3 +193,12 @@ class InnerISMC:
             t2 -= c2
             t3 -= c3
         return (t1, t2, t3)
+
+    def hold_integrals(self, axes: tuple[bool, bool, bool]) -> None:
+        """Undo this step's integration on the axes given (conditional integration, see cascade.py)."""
+        if axes[0]:
+            self.i_phi = self.prev_i[0]
+        if axes[1]:
+            self.i_theta = self.prev_i[1]
+        if axes[2]:
+            self.i_psi = self.prev_i[2]

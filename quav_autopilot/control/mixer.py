@@ -10,7 +10,8 @@ at most COLLECTIVE_SHIFT (30 %) of the demand, so that roll and pitch torques st
 collective at the nearest value in that band, roll and pitch are scaled down together; what is left is
 clipped. A brief spike of attitude demand thus costs attitude authority, never the thrust that keeps the
 vehicle up (dropping the collective to zero to serve a torque spike makes the vehicle fall out of
-control). `saturated` tells whether any of this happened. The wire command is u_i = w_i / w_max.
+control). `saturated` tells whether any of this happened, `delivered` is the (u_T, tau_b) the limited
+speeds give (the demand itself when nothing saturated). The wire command is u_i = w_i / w_max.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def allocate(c_t: float, c_q: float, arm: float, w2: Vec4) -> tuple[float, Vec3]
 
 
 class Mixer:
-    __slots__ = ("c_t", "c_q", "arm", "w_min", "w_max", "lo", "hi", "saturated")
+    __slots__ = ("c_t", "c_q", "arm", "w_min", "w_max", "lo", "hi", "saturated", "delivered")
 
     def __init__(self, c_t: float, c_q: float, arm: float, omega_min: float, omega_max: float):
         if not 0.0 <= omega_min < omega_max:
@@ -38,9 +39,15 @@ class Mixer:
         self.w_min, self.w_max = omega_min, omega_max
         self.lo, self.hi = omega_min * omega_min, omega_max * omega_max
         self.saturated = False
+        self.delivered: tuple[float, Vec3] = (0.0, (0.0, 0.0, 0.0))
 
     def squared_speeds(self, thrust: float, tau: Vec3) -> Vec4:
         """Squared rotor speeds for (u_T [N], tau_b [N m]), limited as the module docstring says."""
+        w = self._limited(thrust, tau)
+        self.delivered = allocate(self.c_t, self.c_q, self.arm, w) if self.saturated else (thrust, tau)
+        return w
+
+    def _limited(self, thrust: float, tau: Vec3) -> Vec4:
         ct, lct = self.c_t, self.arm * self.c_t
         A = thrust / ct           # sum of w^2
         B = tau[0] / lct          # w4^2 - w2^2

@@ -150,3 +150,74 @@ class FeedforwardAttitudeReference:
         self._prev_rate = (rp, rt)
         (r1, r2), (dr1, dr2), (ar1, ar2) = self.residual.update(phi_d - p0, theta_d - t0)
         return (p0 + r1, t0 + r2), (rp + dr1, rt + dr2), (ap + ar1, at + ar2)
+
+
+class ShapedAttitudeReference:
+    """A reference model that never asks the vehicle for more than it can do (kind "shaped").
+
+    Per channel (roll, pitch), the reference y follows phi_d / theta_d as a critically damped second-order
+    system of natural frequency wn while that is within limits, and otherwise with the rate and the
+    acceleration limited: the wanted rate is a square-root law of the error (k e near the target,
+    sign(e) sqrt(2 A |e| - (A/k)^2) further away: the speed from which braking at A stops exactly at the
+    target), limited to max_rate; the acceleration is 2 wn (wanted rate - rate), limited to A. In the
+    linear region k = wn / 2, so y'' = wn^2 (u - y) - 2 wn y'. The limits A (roll, pitch) are a fraction
+    of what the rotors can do at the hover collective (see FlightController), so the inner loop is asked
+    only for reachable accelerations and the mixer does not saturate on the reference's account.
+    Integrated semi-implicitly (v += a dt, y += v dt), so (y, v, a) are exactly consistent from step to
+    step. `limiting` tells whether a limit acted in the last step (the outer loop's anti-windup reads it).
+    """
+
+    __slots__ = ("dt", "wn", "k", "k2", "max_rate", "acc", "_y", "_v", "_started", "limiting", "clipped")
+
+    def __init__(self, dt: float, omega_n: float, max_rate: float, max_acc: tuple[float, float]):
+        self.dt, self.wn = dt, omega_n
+        self.k, self.k2 = 0.5 * omega_n, 2.0 * omega_n
+        self.max_rate = max_rate
+        self.acc = max_acc
+        self.clipped = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self._y = [0.0, 0.0]
+        self._v = [0.0, 0.0]
+        self._started = False
+        self.limiting = False
+
+    def _channel(self, i: int, u: float) -> tuple[float, float, float, bool]:
+        y, v, A, k = self._y[i], self._v[i], self.acc[i], self.k
+        e = u - y
+        lin = A / (k * k)
+        if e > lin:
+            want = (2.0 * A * e - A * lin) ** 0.5
+        elif e < -lin:
+            want = -((-2.0 * A * e - A * lin) ** 0.5)
+        else:
+            want = k * e
+        limited = False
+        r = self.max_rate
+        if want > r:
+            want, limited = r, True
+        elif want < -r:
+            want, limited = -r, True
+        a = self.k2 * (want - v)
+        if a > A:
+            a, limited = A, True
+        elif a < -A:
+            a, limited = -A, True
+        v += a * self.dt
+        y += v * self.dt
+        self._y[i], self._v[i] = y, v
+        return y, v, a, limited or e > lin or e < -lin
+
+    def update(self, phi_d: float, theta_d: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        if not self._started:
+            self._started = True
+            self._y = [phi_d, theta_d]
+            self._v = [0.0, 0.0]
+            return (phi_d, theta_d), (0.0, 0.0), (0.0, 0.0)
+        y1, v1, a1, l1 = self._channel(0, phi_d)
+        y2, v2, a2, l2 = self._channel(1, theta_d)
+        self.limiting = l1 or l2
+        if self.limiting:
+            self.clipped += 1
+        return (y1, y2), (v1, v2), (a1, a2)
