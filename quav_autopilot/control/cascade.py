@@ -36,7 +36,7 @@ class FlightController:
             self.filter = FeedforwardAttitudeReference(dt, cfg.mass, cfg.g, cfg.filter_omega_n, cfg.filter_zeta)
         elif cfg.filter_kind == "shaped":
             self.filter = ShapedAttitudeReference(dt, cfg.filter_omega_n, cfg.filter_max_rate,
-                                                  attitude_authority(cfg, cfg.filter_authority))
+                                                  attitude_authority(cfg, cfg.filter_authority), cfg.mass, cfg.g)
         else:
             self.filter = AttitudeReferenceFilter(cfg.filter_kind, dt, cfg.filter_omega_n, cfg.filter_zeta,
                                                   cfg.filter_max_rate, cfg.filter_max_acc)
@@ -99,6 +99,9 @@ class FlightController:
         if self._ff:
             (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d, ref.a, ref.j, ref.yaw,
                                                               ref.yaw_rate, f_fb)
+        elif self._shaped:
+            (fp, ft), (rp, rt), (ap, at) = self.filter.update_planned(self.phi_d, self.theta_d, ref.a, ref.j,
+                                                                      ref.yaw, ref.yaw_rate)
         else:
             (fp, ft), (rp, rt), (ap, at) = self.filter.update(self.phi_d, self.theta_d)
         eta_d = (fp, ft, ref.yaw)

@@ -105,6 +105,20 @@ class AttitudeReferenceFilter:
         return (y1, y2), (v1, v2), (wn2 * (phi_d - y1) - c * v1, wn2 * (theta_d - y2) - c * v2)
 
 
+def planned_attitude(mu: tuple, j: tuple, yaw: float, yaw_rate: float, m: float, g: float,
+                     h: float = 1e-3) -> tuple[float, float, float, float]:
+    """(phi, theta, phi_dot, theta_dot) that realise the acceleration mu at yaw psi (eq. 31-32), the
+    rates by a central difference along the jerk j and the yaw rate (exact to O(h^2))."""
+    from .ismc import thrust_attitude
+
+    mx, my, mz = mu
+    _, p0, t0 = thrust_attitude(mx, my, mz, yaw, m, g)
+    _, pp, tp = thrust_attitude(mx + j[0] * h, my + j[1] * h, mz + j[2] * h, yaw + yaw_rate * h, m, g)
+    _, pm, tm = thrust_attitude(mx - j[0] * h, my - j[1] * h, mz - j[2] * h, yaw - yaw_rate * h, m, g)
+    inv2h = 0.5 / h
+    return p0, t0, (pp - pm) * inv2h, (tp - tm) * inv2h
+
+
 class FeedforwardAttitudeReference:
     """phi_d, theta_d split into the attitude the planned flight needs and what the feedback adds.
 
@@ -133,15 +147,9 @@ class FeedforwardAttitudeReference:
 
     def update(self, phi_d: float, theta_d: float, a: tuple, j: tuple, yaw: float, yaw_rate: float,
                f_fb: tuple):
-        from .ismc import thrust_attitude
-
-        m, g, h = self.mass, self.g, self.h
-        mx, my, mz = a[0] - f_fb[0] / m, a[1] - f_fb[1] / m, a[2] - f_fb[2] / m
-        _, p0, t0 = thrust_attitude(mx, my, mz, yaw, m, g)
-        _, pp, tp = thrust_attitude(mx + j[0] * h, my + j[1] * h, mz + j[2] * h, yaw + yaw_rate * h, m, g)
-        _, pm, tm = thrust_attitude(mx - j[0] * h, my - j[1] * h, mz - j[2] * h, yaw - yaw_rate * h, m, g)
-        inv2h = 0.5 / h
-        rp, rt = (pp - pm) * inv2h, (tp - tm) * inv2h
+        m = self.mass
+        p0, t0, rp, rt = planned_attitude((a[0] - f_fb[0] / m, a[1] - f_fb[1] / m, a[2] - f_fb[2] / m), j,
+                                          yaw, yaw_rate, m, self.g, self.h)
         if self._started:
             ap, at = (rp - self._prev_rate[0]) / self.dt, (rt - self._prev_rate[1]) / self.dt
         else:
@@ -167,10 +175,13 @@ class ShapedAttitudeReference:
     step. `limiting` tells whether a limit acted in the last step (the outer loop's anti-windup reads it).
     """
 
-    __slots__ = ("dt", "wn", "k", "k2", "max_rate", "acc", "_y", "_v", "_started", "limiting", "clipped")
+    __slots__ = ("dt", "wn", "k", "k2", "max_rate", "acc", "_y", "_v", "_started", "limiting", "clipped",
+                 "mass", "g", "_ff_rate")
 
-    def __init__(self, dt: float, omega_n: float, max_rate: float, max_acc: tuple[float, float]):
+    def __init__(self, dt: float, omega_n: float, max_rate: float, max_acc: tuple[float, float],
+                 mass: float = 1.0, g: float = 9.81):
         self.dt, self.wn = dt, omega_n
+        self.mass, self.g = mass, g
         self.k, self.k2 = 0.5 * omega_n, 2.0 * omega_n
         self.max_rate = max_rate
         self.acc = max_acc
@@ -180,6 +191,7 @@ class ShapedAttitudeReference:
     def reset(self) -> None:
         self._y = [0.0, 0.0]
         self._v = [0.0, 0.0]
+        self._ff_rate = None
         self._started = False
         self.limiting = False
 
@@ -210,14 +222,33 @@ class ShapedAttitudeReference:
         return y, v, a, limited or e > lin or e < -lin
 
     def update(self, phi_d: float, theta_d: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """Shape (phi_d, theta_d) as a whole."""
+        return self._shape(phi_d, theta_d, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def update_planned(self, phi_d: float, theta_d: float, a: tuple, j: tuple, yaw: float, yaw_rate: float):
+        """Shape only what the feedback and the estimate add to the planned attitude: the attitude that
+        realises the planned acceleration a_d (with its rate along the planned jerk, its acceleration the
+        backward difference of that rate) is passed through exactly, so a planned flight is not delayed by
+        the shaping; the rest (feedback, -f_hat/m, all that can jump) is shaped as in `update`."""
+        p0, t0, rp, rt = planned_attitude(a, j, yaw, yaw_rate, self.mass, self.g)
+        prev = self._ff_rate
+        if prev is None:
+            ap = at = 0.0
+        else:
+            inv = 1.0 / self.dt
+            ap, at = (rp - prev[0]) * inv, (rt - prev[1]) * inv
+        self._ff_rate = (rp, rt)
+        return self._shape(phi_d - p0, theta_d - t0, p0, t0, rp, rt, ap, at)
+
+    def _shape(self, u1: float, u2: float, p0: float, t0: float, rp: float, rt: float, ap: float, at: float):
         if not self._started:
             self._started = True
-            self._y = [phi_d, theta_d]
+            self._y = [u1, u2]
             self._v = [0.0, 0.0]
-            return (phi_d, theta_d), (0.0, 0.0), (0.0, 0.0)
-        y1, v1, a1, l1 = self._channel(0, phi_d)
-        y2, v2, a2, l2 = self._channel(1, theta_d)
+            return (p0 + u1, t0 + u2), (rp, rt), (ap, at)
+        y1, v1, a1, l1 = self._channel(0, u1)
+        y2, v2, a2, l2 = self._channel(1, u2)
         self.limiting = l1 or l2
         if self.limiting:
             self.clipped += 1
-        return (y1, y2), (v1, v2), (a1, a2)
+        return (p0 + y1, t0 + y2), (rp + v1, rt + v2), (ap + a1, at + a2)
