@@ -16,10 +16,10 @@ $(BIN)/.interop: $(BIN)/.installed scripts/install-interop.sh
 
 .PHONY: sitl test offline bench
 sitl: $(BIN)/.installed
-	$(BIN)/quav-sitl run --scenario S1
+	$(BIN)/quav-sitl run --scenario S1 --profile paper
 
 offline: $(BIN)/.installed
-	for s in S1 S2 S3 S4 S5; do $(BIN)/quav-sitl offline --scenario $$s || exit 1; done
+	for s in S1 S2 S3 S4 S5; do $(BIN)/quav-sitl offline --scenario $$s --profile paper || exit 1; done
 
 test: $(BIN)/.interop
 	$(BIN)/python -m pytest -q

@@ -18,6 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quav_sitl_plant.scenario import load_scenario
+
+#: the gain profile a SITL run flies unless told otherwise (quav_autopilot/data/profiles/default.toml)
+DEFAULT_PROFILE = "default"
 from quav_wire.lifetime import parent_env
 from quav_wire.transport import free_port
 
@@ -35,7 +38,7 @@ class SitlOptions:
     instance: int = 0
     free_ports: bool = False            # pick free loopback ports (tests) instead of the instance's defaults
     controller_set: dict = field(default_factory=dict)
-    profile: str | None = None              # gain profile; default: paper in lockstep, robust without
+    profile: str | None = None              # gain profile; None: DEFAULT_PROFILE (pin "paper" to reproduce it)
     spin_us: float = 300.0                  # lockstep: busy-poll before sleeping (see quav_sitl_plant.link)
     autopilot_args: list = field(default_factory=list)
     plant_args: list = field(default_factory=list)
@@ -140,7 +143,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     plant_argv += list(o.plant_args)
     ap_argv = _bin("quav-autopilot") + [
         "--instance", str(o.instance), "--transport", o.transport, "--inertia", o.inertia,
-        "--profile", o.profile or ("paper" if o.lockstep else "robust"),
+        "--profile", o.profile or DEFAULT_PROFILE,
         "--gcs-port", str(ports.gcs_vehicle), "--gcs-remote", f"127.0.0.1:{ports.gcs_listen}",
         "--out", str(out / "autopilot.mcap"), "--silence-timeout", "30", "--hil-port", str(ports.hil_autopilot)]
     if not o.free_ports:
@@ -166,7 +169,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
 
     summary: dict = {"scenario": sc.name, "inertia": o.inertia, "transport": o.transport,
                      "lockstep": o.lockstep, "speed": o.speed,
-                     "profile": o.profile or ("paper" if o.lockstep else "robust")}
+                     "profile": o.profile or DEFAULT_PROFILE}
     wall0 = time.monotonic()
     plant = Process("plant", plant_argv, out / "plant.log")
     ap = Process("autopilot", ap_argv, out / "autopilot.log")

@@ -45,12 +45,14 @@ def cmd_offline(args: argparse.Namespace) -> int:
 
 
 def cmd_paper_table(args: argparse.Namespace) -> int:
+    from quav_autopilot.control.config import load_profile
     from .offline import build_run, fly
     from .paper_results import markdown_table
 
     names = ["S1", "S2", "S3", "S4", "S5"]
-    as_sim = {n: fly(build_run(n, "as-simulated", actuation_delay=args.delay)) for n in names}
-    table = {n: fly(build_run(n, "table", actuation_delay=args.delay)) for n in names}
+    paper = load_profile("paper")             # the paper's table: always the paper's gains
+    as_sim = {n: fly(build_run(n, "as-simulated", paper, actuation_delay=args.delay)) for n in names}
+    table = {n: fly(build_run(n, "table", paper, actuation_delay=args.delay)) for n in names}
     print(markdown_table(as_sim, table))
     return 0
 
@@ -86,7 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
     off.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     off.add_argument("--duration", type=float, help="seconds of mission to fly (default: all of it)")
     off.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay (the paper had 1)")
-    off.add_argument("--profile", default="paper", help="gain profile: paper (default), robust, or a file")
+    off.add_argument("--profile", default="default",
+                     help="gain profile: default (general use), paper (reproduces the paper), robust, or a file")
     off.add_argument("--set", action="append", metavar="NAME=VALUE",
                      help="controller setting, e.g. --set estimator.feedback=true --set inner.epsilon=[1,1,1]")
     off.set_defaults(func=cmd_offline)
@@ -106,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="NAME=VALUE", help="controller setting")
     run.add_argument("--spin-us", type=float, default=300.0,
                      help="UDP lockstep: both processes busy-poll this long before sleeping (default 300; 0 off)")
-    run.add_argument("--profile", help="gain profile: paper or robust (default: paper in lockstep, robust without)")
+    run.add_argument("--profile", help="gain profile: default (general use; the default), paper, robust, or a file")
     run.set_defaults(func=cmd_run)
     tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")
     tab.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay")

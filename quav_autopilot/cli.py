@@ -38,8 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="odometry (mocap, default), ground_truth (HIL_STATE_QUATERNION), ground_truth_imu "
                         "(that, aided by HIL_SENSOR: flies with the robust profile)")
     p.add_argument("--inertia", choices=("table", "as-simulated"), help="the controller's inertia set")
-    p.add_argument("--profile", default="paper",
-                   help="controller gain profile: paper (default), robust (free-running links) or a TOML file")
+    p.add_argument("--profile", default="default",
+                   help="controller gain profile: default (general use), paper (reproduces the paper), robust, "
+                        "or a TOML file")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="controller setting, e.g. estimator.feedback=true (applied over the profile)")
     p.add_argument("--params", metavar="FILE", help="start from this parameter file (NAME VALUE lines, "

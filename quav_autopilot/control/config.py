@@ -119,6 +119,7 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
     if overrides:
         raw = apply_overrides(raw, overrides)
     c = parse(raw, SCHEMA, source)
+    raw = _with_defaults(raw, SCHEMA)
     m = c["model"]
     if c["mixer"]["omega_min"] >= c["mixer"]["omega_max"]:
         raise ConfigError(source, "mixer.omega_min", "must be below mixer.omega_max")
@@ -136,6 +137,20 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
         omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"],
         max_tilt=c["outer"]["max_tilt"], max_feedback_acc=c["outer"]["max_feedback_acc"], anti_windup=c["mixer"]["anti_windup"], raw=raw,
     )
+
+
+def _with_defaults(raw: Mapping[str, Any], schema: Mapping[str, Any]) -> dict:
+    """raw with every optional field it leaves out set to its schema default (lists as lists), so the
+    table logged and served as parameters is the effective configuration."""
+    out = dict(raw)
+    for key, spec in schema.items():
+        if isinstance(spec, Field):
+            if key not in out and not spec.required and spec.default is not None:
+                d = spec.default
+                out[key] = list(d) if isinstance(d, tuple) else (dict(d) if isinstance(d, dict) else d)
+        elif isinstance(out.get(key, {}), Mapping):
+            out[key] = _with_defaults(out.get(key, {}), spec)
+    return out
 
 
 def load_controller_config(path: str, overrides: Mapping[str, Any] | None = None) -> ControllerConfig:

@@ -72,7 +72,7 @@ def explicit_ports() -> Ports:
 def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport):
     ports = explicit_ports()
     status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(tmp_path), ports=ports,
-                                quiet=True))
+                                quiet=True, profile="paper"))
     assert status == 0
     check_clean_exit(s, ports)
     assert s["transport"] == transport and s["sim_s"] == pytest.approx(150.0, abs=0.5)
@@ -197,7 +197,8 @@ def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
         stop.set()
         sender.join()
 
-    status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path), ports=ports, during_flight=during, quiet=True))
+    status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path), ports=ports, during_flight=during, quiet=True,
+                                profile="paper"))
     assert status == 0
     check_clean_exit(s, ports)
     assert counts["hil"] > 1000 and counts["gcs"] > 100

@@ -85,7 +85,7 @@ def test_a_set_writes_the_field_and_the_order_picks_the_coefficients():
     ("ISMC_POS_K1_X", math.inf, "finite"),
     ("EST_ORDER", 2.5, "integer"),
     ("EST_ORDER", 9, "outside"),
-    ("RF_KIND", 3, "outside"),
+    ("RF_KIND", 4, "outside"),
     ("CTRL_RATE_HZ", 10.0, "outside"),
     ("NOT_A_PARAM", 1.0, "unknown"),
 ])
