@@ -422,7 +422,7 @@ def linear_range(duration: float = 3.0) -> None:
                     pk_u = max(pk_u, abs(o["du"]))
                 print(f"{prof:8s} {axis:4s} {pk_pos * 100:9.3f} {'':>8s} {'':>8s} {'':>9s} {'':>8s}   thrust "
                       f"(peak {pk_u:.2f} N/N of the {cfg.mass * cfg.g:.2f} N below hover): "
-                      f"{cfg.mass * cfg.g / pk_u:.2f} N downward")
+                      f"{cfg.mass * cfg.g / pk_u:.2f} N upward (-z)")
                 continue
             model = Lateral(cfg, axis, None)
             st = dict.fromkeys(model.states, 0.0)
