@@ -233,8 +233,8 @@ def test_mavproxy_fetches_shows_and_sets_parameters(mavproxy_installed, sitl, pr
 
     pfile = tmp_path / "vehicle.params"
     mav_port, my_port = free_port("udp"), free_port("udp")
-    vehicle = sitl(scenario="S1", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl",
-                   autopilot_args=["--params", str(pfile)])
+    vehicle = sitl(scenario="S1", speed=1.0, gcs_ports=[mav_port, my_port], name="sitl",     # Table V's gains
+                   autopilot_args=["--params", str(pfile), "--profile", "paper"])
     with vehicle.connection(my_port) as v:
         assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
         values: dict[str, float] = {}

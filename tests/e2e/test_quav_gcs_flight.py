@@ -85,7 +85,7 @@ def test_quav_gcs_lists_gets_sets_saves_and_loads_parameters(sitl, tmp_path):
     from quav_autopilot.params import load_definitions
 
     port = free_port("udp")
-    vehicle = sitl(scenario="S1", speed=0.0, gcs_ports=[port])
+    vehicle = sitl(scenario="S1", speed=0.0, gcs_ports=[port], autopilot_args=["--profile", "paper"])  # Table VI
 
     def run(*argv):
         return quav_gcs(port, "param", *argv)

@@ -141,7 +141,7 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
 
     status, s = fly(SitlOptions(scenario="S5", lockstep=False, speed=1.0, out=str(tmp_path), free_ports=True,
                                 quiet=True, during_flight=during))
-    assert status == 0 and s["profile"] == "robust"
+    assert status == 0 and s["profile"] == "default"
     assert len(pauses) == 24
     check_clean_exit(s)
     assert s["sim_s"] == pytest.approx(150.0, rel=0.01)
