@@ -3,12 +3,18 @@
 The very classes the two-process SITL runs (FlightController, Mission, Plant), stepped together at
 the control rate with a zero-order hold of the rotor commands, as lockstep SITL does. Optionally
 `actuation_delay` whole steps of extra latency (the paper's published runs had one).
+
+The plant's state is the truth here: an OutcomeMonitor (quav_config.outcomes) judges it every step
+against the mission's reference, and the run ends at the first outcome that trips (lost, over-speed,
+non-finite, ground impact); the summary's "outcome" says which, or "completed".
 """
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
+
+from quav_config.outcomes import OutcomeMonitor, RunOutcome
 
 from quav_autopilot.control.cascade import FlightController
 from quav_autopilot.control.config import ControllerConfig, controller_config
@@ -64,12 +70,20 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
     if delay is not None:
         delay = deque([(hover, hover, hover, hover)] * run.actuation_delay)
     outer, inner = ctrl.outer, ctrl.inner
+    monitor = OutcomeMonitor(run.scenario.outcome, run.vehicle.omega_max)
+    judge, judge_cmd = monitor.step, monitor.command
+    k = 0
     for k in range(steps):
         t = k * dt
-        s = VehicleState(t, plant.position, plant.velocity, plant.quaternion, plant.body_rates)
+        x = plant.state
         ref = mission.sample(t)
+        if judge(t, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground, ref.p) is not None:
+            break
+        s = VehicleState(t, x[0:3], x[3:6], x[6:10], x[10:13])
         u = ctrl.step(s, ref)
         omega = to_omega(u)
+        if judge_cmd(t, omega) is not None:
+            break
         stats.add(t, outer.error, outer.error_rate, inner.error, ctrl.thrust, ctrl.omega_cmd)
         if on_step is not None:
             on_step(t, s, ref, ctrl, plant)
@@ -77,11 +91,15 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
             delay.append(omega)
             omega = delay.popleft()
         plant.step(omega)
+    else:
+        k = steps
+    outcome = monitor.outcome or monitor.trip(RunOutcome.COMPLETED, k * dt, f"completed: {k * dt:g} s flown")
     est = ctrl.estimator
     stats.set_final(est.f_hat, est.tau_hat, est.mass_hat)
-    out = {"scenario": run.scenario.name, "inertia": run.inertia, "duration_s": steps * dt}
+    out = {"scenario": run.scenario.name, "inertia": run.inertia, "duration_s": k * dt}
     out.update(stats.result())
     out["actuation_delay_steps"] = run.actuation_delay
+    out["outcome"] = outcome.as_dict()
     return out
 
 

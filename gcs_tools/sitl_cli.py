@@ -41,7 +41,7 @@ def cmd_offline(args: argparse.Namespace) -> int:
         print(format_summary(summary))
         if args.out:
             print(f"log: {args.out}")
-    return 0
+    return summary["outcome"]["exit_code"]
 
 
 def cmd_paper_table(args: argparse.Namespace) -> int:

@@ -25,4 +25,7 @@ def format_summary(s: dict) -> str:
         for name, ours, paper, ratio in rows:
             flag = "" if ratio <= 1.10 else "   <-- worse than the paper"
             lines.append(f"  {name:<20}{ours:12.3e}{paper:12.3e}{ratio:9.3f}{flag}")
+    outcome = s.get("outcome")
+    if outcome:
+        lines.append(f"outcome: {outcome['name']} (exit {outcome['exit_code']}): {outcome['message']}")
     return "\n".join(lines)

@@ -23,9 +23,18 @@ through a long stall would step the vehicle tens of times on one stale command w
 flooded with samples, falls behind.
 
 Liveness: if no valid message (HEARTBEAT or HIL_ACTUATOR_CONTROLS) arrives for ``timeout_s`` wall
-seconds, the run stops with ExitStatus.TIMEOUT (exit 3) and a message saying what it waited for.
-SIGTERM/SIGINT: the current step is finished, the log closed, exit 0. ``duration_s``: the run
-ends once simulated time reaches it (the sample at that time is sent and logged, no more steps).
+seconds, the run stops with RunOutcome.TIMEOUT (exit 3) and a message saying what it waited for.
+SIGTERM/SIGINT: the current step is finished, the log closed, exit 0 (STOPPED). ``duration_s``: the
+run ends once simulated time reaches it (COMPLETED; the sample at that time is sent and logged, no more
+steps).
+
+Outcomes (quav_config.outcomes): every step's state is judged by an OutcomeMonitor on what the plant
+can judge alone: |roll| or |pitch| past the limit (lost), a rotor pinned at omega_max (over-speed), a
+NaN/inf state (non-finite), a hard touchdown (ground impact; the HIL link does not say when the
+autopilot lands, so every touchdown counts: the autopilot's landings end at rest, far below 1 m/s).
+The first trip ends the run with that outcome's exit code, a /plant/events "outcome" record and
+``outcome`` in the STATS line and ``plant.stats``. The position error needs the autopilot's reference
+and is judged by the orchestrator from the logs (gcs_tools/sitl.py).
 
 Hot path per lockstep step: parse the reply, step the plant, build and send the next datagram
 (one sendto), and only then log (while the autopilot computes). Measured per step and reported
@@ -43,7 +52,6 @@ STATS line.
 """
 from __future__ import annotations
 
-import enum
 import json
 import math
 import signal
@@ -53,6 +61,8 @@ from array import array
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
+from quav_config.outcomes import Outcome, OutcomeMonitor, RunOutcome
+
 from .dynamics import Plant
 from .hil import HilLink
 from .link import open_link
@@ -60,27 +70,11 @@ from .scenario import Scenario
 from .sensors import SensorConfig, SensorSuite
 from .vehicle import VehicleParams
 
-__all__ = ["RunConfig", "ExitStatus", "Runner", "StepStats", "run", "PAPER_START", "make_plant"]
+__all__ = ["RunConfig", "RunOutcome", "Runner", "StepStats", "run", "PAPER_START", "make_plant"]
 
 PAPER_START = (0.0, 0.0, -2.0)
 _SPIN_S = 0.00025           # spin this long at the end of a pacing wait (sleep wakes late)
 _DRAIN_MAX = 64             # free-run: datagrams taken per step at most (a flood cannot stall it)
-
-
-class ExitStatus(enum.Enum):
-    """How a run ended: (exit code, description)."""
-
-    COMPLETE = (0, "duration reached")
-    STOPPED = (0, "stopped by signal")
-    TIMEOUT = (3, "autopilot silent past the timeout")
-
-    @property
-    def code(self) -> int:
-        return self.value[0]
-
-    @property
-    def text(self) -> str:
-        return self.value[1]
 
 
 @dataclass
@@ -188,7 +182,7 @@ class StepStats:
 
 
 class Runner:
-    """One run of the plant process (see the module doc). ``run()`` returns the ExitStatus."""
+    """One run of the plant process (see the module doc). ``run()`` returns the RunOutcome."""
 
     def __init__(self, cfg: RunConfig, stdout: TextIO | None = None, stderr: TextIO | None = None):
         self.cfg = cfg
@@ -227,7 +221,9 @@ class Runner:
         self.wall_start = time.perf_counter()
         self.wall_end: float | None = None
         self.wait_first_s: float | None = None
-        self.status: ExitStatus | None = None
+        self.status: RunOutcome | None = None
+        self.monitor = OutcomeMonitor(cfg.scenario.outcome, cfg.vehicle.omega_max)
+        self._judge = self.monitor.step
         self.timeout_text = ""
         self._next_log_us = 0
         self._log_period_us = max(1, int(round(1e6 / cfg.log_rate_hz)))
@@ -274,6 +270,8 @@ class Runner:
                                 "controls: previous command kept (further ones only counted)")
                 self._bad_seen = bad
         t_us = plant.step_count * hil.dt_us
+        x = plant.state
+        self._judge(t_us * 1e-6, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
         changed = plant.held != self._held or plant.on_ground != self._ground
         if self.rec is not None and (t_us >= self._next_log_us or changed):
             self.rec.record(plant)
@@ -297,7 +295,7 @@ class Runner:
 
     # ------------------------------------------------------------------ run
 
-    def run(self) -> ExitStatus:
+    def run(self) -> RunOutcome:
         cfg = self.cfg
         old = {}
         for sig in (signal.SIGTERM, signal.SIGINT):
@@ -323,19 +321,32 @@ class Runner:
             self._finish()
         return self.status
 
-    def _stop_status(self) -> ExitStatus:
+    def _stop_status(self) -> RunOutcome:
         self._say(f"signal {self.stop_signal}: stopping after step {self.plant.step_count}")
         self._event("stop", signal=int(self.stop_signal))
-        return ExitStatus.STOPPED
+        self.monitor.trip(RunOutcome.STOPPED, self.plant.t, f"stopped by signal {int(self.stop_signal)}")
+        return RunOutcome.STOPPED
 
-    def _timeout_status(self, waiting_for: str) -> ExitStatus:
+    def _timeout_status(self, waiting_for: str) -> RunOutcome:
         self.timeout_text = (f"no message from the autopilot for {self.cfg.timeout_s:g} s "
                              f"(wall clock) while waiting for {waiting_for}; stopping")
         self._say(self.timeout_text)
         self._event("timeout", text=self.timeout_text, timeout_s=self.cfg.timeout_s)
-        return ExitStatus.TIMEOUT
+        self.monitor.trip(RunOutcome.TIMEOUT, self.plant.t, "timeout: " + self.timeout_text)
+        return RunOutcome.TIMEOUT
 
-    def _wait_first_reply(self, data: bytes) -> ExitStatus | None:
+    def _tripped(self) -> RunOutcome:
+        """The monitor found an outcome in this step's state: say so and end the run with it."""
+        o = self.monitor.outcome
+        self._say(f"{o.message}; stopping")
+        self._event("outcome", **o.as_dict())
+        return o.kind
+
+    def _completed(self) -> RunOutcome:
+        self.monitor.trip(RunOutcome.COMPLETED, self.plant.t, f"completed: duration {self.cfg.duration_s:g} s reached")
+        return RunOutcome.COMPLETED
+
+    def _wait_first_reply(self, data: bytes) -> RunOutcome | None:
         """Send sample 0 until the first reply arrives (re-sent every resend_s)."""
         cfg, hil, link = self.cfg, self.hil, self.link
         pc = time.perf_counter
@@ -379,7 +390,7 @@ class Runner:
                     sent = True
                 last_send = pc()
 
-    def _run_lockstep(self) -> ExitStatus:
+    def _run_lockstep(self) -> RunOutcome:
         cfg = self.cfg
         plant, hil, link = self.plant, self.hil, self.link
         pc = time.perf_counter
@@ -399,6 +410,7 @@ class Runner:
         feed = hil.feed
         advance = hil.advance
         sample = hil.sample
+        monitor = self.monitor
 
         data = sample()
         after_send()                                  # log sample 0 once
@@ -438,8 +450,10 @@ class Runner:
             send_append((t_b - t_s) * 1e6)
             after_send()
             log_append((pc() - t_b) * 1e6)
+            if monitor.outcome is not None:
+                return self._tripped()
             if dur_us is not None and t_us >= dur_us:
-                return ExitStatus.COMPLETE
+                return self._completed()
             if self.stop_signal is not None:
                 return self._stop_status()
             # ---- wait for the reply to this sample
@@ -462,7 +476,7 @@ class Runner:
                     return self._timeout_status(f"the reply to sample {t_us // dt_us} "
                                                 f"(t = {t_us * 1e-6:.3f} s)")
 
-    def _run_free(self) -> ExitStatus:
+    def _run_free(self) -> RunOutcome:
         cfg = self.cfg
         plant, hil, link = self.plant, self.hil, self.link
         pc = time.perf_counter
@@ -517,11 +531,13 @@ class Runner:
                 self._timing_window.append(p)
             last_send = t_send
             after_send()
+            if self.monitor.outcome is not None:
+                return self._tripped()
             if t_us >= self._timing_next_us:
                 self._timing_window_flush(t_us)
                 self._timing_next_us += 1_000_000
             if dur_us is not None and t_us >= dur_us:
-                return ExitStatus.COMPLETE
+                return self._completed()
             if self.stop_signal is not None:
                 return self._stop_status()
             # ---- poll: apply the latest command received
@@ -555,9 +571,10 @@ class Runner:
         wall_s = 0.0 if self.wall0 is None else end - self.wall0
         sim_s = plant.step_count * self.hil.dt_us * 1e-6
         counts = self.hil.counts()
-        st = self.status or ExitStatus.STOPPED
+        st = self.status or RunOutcome.STOPPED
+        outcome = self.monitor.outcome or Outcome(st, None, st.text)
         out: dict[str, Any] = {
-            "status": st.name.lower(), "exit_code": st.code, "scenario": cfg.scenario.name,
+            "status": st.label, "exit_code": st.code, "outcome": outcome.as_dict(), "scenario": cfg.scenario.name,
             "transport": cfg.transport, "lockstep": cfg.lockstep, "speed": cfg.speed,
             "steps": plant.step_count, "sim_s": round(sim_s, 6), "wall_s": round(wall_s, 4),
             "real_time_factor": round(sim_s / wall_s, 3) if wall_s > 0 else None,
@@ -594,7 +611,8 @@ class Runner:
                 # counts, which depend on wall-clock events such as re-sent kicks and samples)
                 c = self.hil.counters
                 self.log.metadata("plant.stats", {
-                    "status": stats["status"], "exit_code": stats["exit_code"], "steps": stats["steps"],
+                    "status": stats["status"], "exit_code": stats["exit_code"], "outcome": stats["outcome"],
+                    "steps": stats["steps"],
                     "sim_s": stats["sim_s"], "release_s": stats["release_s"], "replies": c.replies,
                     "applied": c.applied, "bad_controls": c.bad_controls})
                 self.log.close()

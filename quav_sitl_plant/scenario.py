@@ -11,6 +11,8 @@ scenario calls for (applied by whoever starts the autopilot, as parameter overri
     torque_euler = [0.05, 0.05, 0.05]
     [autopilot]                      # dotted controller settings, e.g. "estimator.feedback" = true
     "estimator.feedback" = true
+    [outcome]                        # optional: thresholds of the run-outcome monitor (quav_config.outcomes)
+    position_error_m = 1.0
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from quav_config import ConfigError, Field, load_toml, parse
+from quav_config.outcomes import OUTCOME_SCHEMA, OutcomeLimits
 
 from .wrench import NO_WRENCH, WRENCH_SCHEMA, ExternalWrench
 
@@ -32,6 +35,7 @@ SCHEMA = {
         "wrench": WRENCH_SCHEMA,
     },
     "autopilot": Field("table", default={}),
+    "outcome": OUTCOME_SCHEMA,
 }
 
 
@@ -44,6 +48,7 @@ class Scenario:
     wrench: ExternalWrench
     autopilot: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
+    outcome: OutcomeLimits = field(default_factory=OutcomeLimits)
 
     def vehicle_overrides(self) -> dict:
         return {} if self.mass is None else {"mass": self.mass}
@@ -54,7 +59,8 @@ def scenario_from_table(data: Mapping[str, Any], source: str) -> Scenario:
     w = c["plant"]["wrench"]
     wrench = ExternalWrench(**w)
     return Scenario(c["name"], c["description"], c["start"], c["plant"]["mass"],
-                    NO_WRENCH if wrench.is_zero else wrench, dict(c["autopilot"]), source)
+                    NO_WRENCH if wrench.is_zero else wrench, dict(c["autopilot"]), source,
+                    OutcomeLimits(**c["outcome"]))
 
 
 def builtin_scenarios() -> list[str]:

@@ -179,7 +179,7 @@ def test_lockstep_held_start_release_and_hover(tmp_path):
     assert quiet == [None, None, None]
     assert resent and all(d == resent[0] for d in resent)     # sample 0, byte for byte
     assert ap.times[0] == 0 and [t for t in ap.times if t > 0] == [k * 1000 for k in range(1, 501)]
-    assert stats["status"] == "complete" and stats["steps"] == 500 and stats["sim_s"] == 0.5
+    assert stats["status"] == "completed" and stats["steps"] == 500 and stats["sim_s"] == 0.5
     assert stats["received"]["replies"] == 500 and stats["release_s"] == pytest.approx(0.1)
     assert stats["sample0_resent"] >= 1
     assert all(v == 0 for k, v in stats["dropped"].items())
@@ -215,6 +215,28 @@ def test_silence_timeout_before_the_first_message(tmp_path):
     assert stats["status"] == "timeout" and stats["steps"] == 0
     log = read_log(out)
     assert [m["kind"] for _, m in log.messages("/plant/events")] == ["timeout"]
+
+
+def test_rotors_pinned_at_full_speed_end_the_run_as_over_speed(tmp_path):
+    """The plant judges over-speed on its own: every rotor at u = 1 (omega_max) from the release at
+    0.1 s for more than 1 s ends the run at t = 1.101 s with exit 5 and the outcome named."""
+    port = free_port("udp")
+    out = tmp_path / "plant.mcap"
+    with plant_process("--port", str(port), "--speed", "0", "--timeout", "5", "--out", str(out)) as proc:
+        sock, send, recv = udp_pair(port)
+        with sock:
+            ap = ScriptedAutopilot(send, recv, paper_modes, lambda k: HOVER_U if k < 100 else 1.0)
+            ap.kick()
+            ap.run(3000)                           # the plant stops well before: run() returns
+            code, stats, err = finish(proc)
+    assert code == 5, err
+    o = stats["outcome"]
+    assert stats["status"] == "over-speed" and o["name"] == "over-speed" and o["exit_code"] == 5
+    assert o["t_s"] == pytest.approx(1.102) and "rotor 1 pinned at 1000.0 rad/s" in o["message"]
+    assert "over-speed: rotor 1 pinned" in err and stats["steps"] == 1102
+    log = read_log(out)
+    assert log.metadata_json("plant.stats")["outcome"] == o
+    assert [m["kind"] for _, m in log.messages("/plant/events")][-1] == "outcome"
 
 
 def test_silence_timeout_mid_run(tmp_path):
