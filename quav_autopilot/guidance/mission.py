@@ -238,6 +238,17 @@ class Mission:
         return f"Mission({self.name!r}, {len(self.items)} items, {self.duration:g} s)"
 
 
+def path_samples(plan, step_s: float = 0.25, max_samples: int = 4001):
+    """(tau, Reference) along the whole of a plan (a Mission or anything with duration and sample):
+    evenly spaced at most step_s apart, its start and end included, and never more than max_samples
+    (a very long plan is sampled more coarsely), so a check over the path has a bounded cost."""
+    d = plan.duration
+    n = max(1, min(max_samples - 1, int(math.ceil(d / step_s))))
+    for k in range(n + 1):
+        tau = d * k / n
+        yield tau, plan.sample(tau)
+
+
 # ---- file form --------------------------------------------------------------------------------
 
 _TOP = {

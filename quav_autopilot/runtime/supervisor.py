@@ -8,6 +8,11 @@ step (or None while the motors must be off or idle); `events` collects what the 
 Modes: HOLD (position hold), TAKEOFF, MISSION, LAND, RTL. Landed states follow MAV_LANDED_STATE. Every
 manoeuvre is a guidance Mission started from where the vehicle is meant to be (the current reference
 point, at rest), so references stay continuous in position.
+
+The ground is the horizontal plane at home's altitude (``home[2]``, NED: the ground below the start;
+0 for the plant's ground plane): the world is flat, as the plant's is. A mission whose reference would
+go below it (z > home z + GROUND_TOLERANCE_M anywhere along the plan, sampled with path_samples) is
+refused at its start, naming the item; take-off, land and RTL end on it at most by construction.
 """
 from __future__ import annotations
 
@@ -20,7 +25,13 @@ from ..estimation.state import VehicleState
 from ..guidance import LineItem, Mission
 from ..guidance.brake import BrakeToRest, PlanSequence, is_moving
 from ..guidance.geofence import Geofence
+from ..guidance.mission import path_samples
 from ..guidance.reference import Reference
+
+
+#: m: a reference this far below home's altitude still counts as on the ground (the vehicle resting
+#: there, a landing's end, float noise of the start point).
+GROUND_TOLERANCE_M = 0.01
 
 
 class Mode(IntEnum):
@@ -171,6 +182,23 @@ class Supervisor:
                 item = f"item {seq}" if seq >= 0 else "the climb or brake before it"
                 return f"{item} leaves the geofence {tau:.1f} s in ({why})"
         return None if inside else "the whole plan is outside the geofence"
+
+    def _below_ground(self, plan, seqs: list[int]) -> str | None:
+        """Where a plan's reference would go below the ground (home's altitude), or None."""
+        ground = self.cfg.home[2]
+        first, deepest = None, 0.0
+        for tau, ref in path_samples(plan):
+            if first is not None and ref.segment != first[1].segment:
+                break
+            if ref.p[2] > ground + GROUND_TOLERANCE_M:
+                first = first or (tau, ref)
+                deepest = max(deepest, ref.p[2] - ground)
+        if first is None:
+            return None
+        tau, ref = first
+        seq = seqs[ref.segment] if 0 <= ref.segment < len(seqs) else -1
+        item = f"item {seq}" if seq >= 0 else "the climb or brake before it"
+        return f"{item} goes below the ground {tau:.1f} s in, down to {deepest:.2f} m under home's altitude"
 
     def _check_fence(self, s: VehicleState) -> None:
         """On entering a breach: say so, and in flight act as `fence_action` says (once per breach)."""
@@ -329,6 +357,9 @@ class Supervisor:
             seqs = [-1, *seqs]          # the automatic climb is no mission item: nothing to report
         if brake is not None:
             mission, seqs = PlanSequence([brake, mission]), [-1, *seqs]
+        why = self._below_ground(mission, seqs)
+        if why is not None:
+            return Result.DENIED, f"mission: {why}"
         if self.fence_active:
             why = self._path_violation(mission, seqs)
             if why is not None:

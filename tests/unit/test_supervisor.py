@@ -524,3 +524,23 @@ def test_set_current_during_a_mission_goes_there_at_once():
     assert math.dist(flown[0].p, last.p) < 0.01 and math.dist(flown[0].v, last.v) < 0.02   # no jump
     assert 2 in kin.events("reached") and 1 not in kin.events("reached")
     assert sup.mission_done
+
+
+def test_a_mission_below_the_ground_is_refused_at_its_start_naming_the_item():
+    """The ground is home's altitude (z = 0 here): the whole planned path is sampled at the start."""
+    def start(p, items):
+        sup = make_supervisor()
+        kin = Kinematic(sup, p=p)
+        kin.step()
+        assert sup.arm(kin.t, kin.state())[0] == Result.ACCEPTED
+        sup.set_plan(items)
+        return sup, sup.start_mission(kin.t, kin.state())
+
+    sup, (res, why) = start((0.0, 0.0, -0.3), paper_items())      # the first helix (r 0.5 m) dips 0.5 m below its start
+    assert res == Result.DENIED and why.startswith("mission: item 0 goes below the ground") and "down to 0.20 m under" in why, why
+    assert sup.mode == Mode.HOLD and not sup.mission_done
+    wp = [local(0, mi.MAV_CMD_NAV_WAYPOINT, 1.0, 0.0, -2.0), local(1, mi.MAV_CMD_NAV_WAYPOINT, 2.0, 0.0, 0.5)]
+    res, why = start((0.0, 0.0, -2.0), wp)[1]
+    assert res == Result.DENIED and why.startswith("mission: item 1 goes below the ground") and "down to 0.50 m under" in why, why
+    assert start((0.0, 0.0, -2.0), paper_items())[1] == (Result.ACCEPTED, "mission started")
+    assert start((0.0, 0.0, 0.0), ground_items())[1] == (Result.ACCEPTED, "mission started")   # take-off, land
