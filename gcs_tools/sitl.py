@@ -5,6 +5,13 @@ Steps: start `quav-plant` and `quav-autopilot` (own ports), wait for the vehicle
 mission, arm, start it, wait (in the vehicle's time) for the end, stop the autopilot then the plant by
 PID (SIGTERM, then SIGKILL after a grace period), and collect the autopilot's mission summary. The
 result has the offline summary's shape plus "transport", "sim_s" and "wall_s" of the flight itself.
+
+The run's outcome (quav_config.outcomes) is the earliest of: what the plant judged on its own and
+stopped at (lost by attitude, over-speed, non-finite, ground impact; its STATS line), the truth
+position check from the logs (gcs_tools.truth_check: lost), then timeout (the vehicle or the
+autopilot went silent, or the mission was not done in time), else completed. Its exit code is the
+run's exit status ("outcome" in summary.json); 1 when the run could not fly at all (e.g. the vehicle
+refused the mission), with "error" saying why.
 """
 from __future__ import annotations
 
@@ -17,6 +24,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quav_config.outcomes import Outcome, RunOutcome, earliest
 from quav_sitl_plant.scenario import load_scenario
 from quav_wire.lifetime import parent_env
 from quav_wire.transport import free_port
@@ -120,7 +128,7 @@ class SitlError(RuntimeError):
 
 
 def fly(o: SitlOptions) -> tuple[int, dict]:
-    """Fly one SITL run; returns (exit status, summary). Status 0 only when the mission completed."""
+    """Fly one SITL run; returns (exit status, summary). Status 0 only when the outcome is completed."""
     sc = load_scenario(o.scenario)
     out = Path(o.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -171,7 +179,10 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     plant = Process("plant", plant_argv, out / "plant.log")
     ap = Process("autopilot", ap_argv, out / "autopilot.log")
     status = 1
-    completed = False
+    done = False
+    t_end: float | None = None       # vehicle time at the mission's end
+    silent: str | None = None        # why the vehicle or a process went quiet, if it did
+    error: str | None = None
     try:
         with VehicleConnection(("127.0.0.1", ports.gcs_listen), target_system=o.instance + 1) as v:
             v.check = lambda: next((f"the {p.name} exited early with status {p.proc.returncode} "
@@ -191,19 +202,18 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
             finished = (lambda: v.mission_complete() and not v.armed) if sc.start == "ground" else v.mission_complete
             if o.during_flight is not None:
                 o.during_flight(v, {"plant": plant.pid, "autopilot": ap.pid})
-            done = v.wait(finished, timeout)
+            done = bool(v.wait(finished, timeout))
+            t_end = v.vehicle_time
             sim_s, wall_s = v.vehicle_time - sim_start, time.monotonic() - wall_start
-            completed = bool(done)
             summary.update(sim_s=round(sim_s, 3), wall_s=round(wall_s, 3),
                            real_time_factor=round(sim_s / wall_s, 2) if wall_s > 0 else None,
                            ready_s=round(t_ready, 3))
-            say(("mission complete" if completed else "mission did NOT complete")
-                + f": {sim_s:.1f} s simulated in {wall_s:.1f} s wall")
-            status = 0 if completed else 1
-    except (SitlError, LinkLost, CommandFailed, RuntimeError) as exc:
-        say(f"error: {exc}")
-        summary["error"] = str(exc)
-        status = 1
+            if not done:
+                silent = f"mission not done within {timeout:g} s of vehicle time"
+    except (SitlError, LinkLost) as exc:
+        silent = error = str(exc)
+    except (CommandFailed, RuntimeError) as exc:
+        error = str(exc)
     finally:
         ap_code = ap.stop()
         plant_code = plant.stop()
@@ -216,11 +226,49 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
         flight = {k: summary[k] for k in ("sim_s", "wall_s") if k in summary}
         summary.update(ap_summary)
         summary.update(flight)
-    summary["completed"] = completed
-    if ap_code not in (0, None) or plant_code not in (0, None):
-        status = status or 1
+    if error is not None:
+        summary["error"] = error
+    outcome, summary["truth_check"] = _outcome(out, sc, summary, t_end if done else None, silent, error)
+    summary["completed"] = outcome is not None and outcome.kind is RunOutcome.COMPLETED
+    if outcome is None:
+        say(f"error: {error}")
+        status = 1
+    else:
+        summary["outcome"] = outcome.as_dict()
+        status = outcome.code
+        if summary["completed"]:
+            say(f"mission complete: {summary['sim_s']:.1f} s simulated in {summary['wall_s']:.1f} s wall")
+        else:
+            say(f"mission did NOT complete: {outcome.message}" + (f" ({error})" if error and error not in
+                                                                 outcome.message else ""))
+        if status == 0 and (ap_code not in (0, None) or plant_code not in (0, None)):
+            status = 1
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return status, summary
+
+
+def _outcome(out: Path, sc, summary: dict, done_at: float | None, silent: str | None,
+             error: str | None) -> tuple[Outcome | None, dict]:
+    """The run's outcome (see the module doc) and what the truth check judged."""
+    from .truth_check import judge_truth
+
+    stats = summary.get("plant_stats") or {}
+    plant = Outcome.from_dict(stats["outcome"]) if stats.get("outcome") else None
+    clock = (summary.get("autopilot_stats") or {}).get("clock_sync") or {}
+    lost, check = judge_truth(out, sc.outcome, clock.get("offset_s") or 0.0)
+    tripped = earliest(plant if plant is not None and plant.kind not in
+                       (RunOutcome.COMPLETED, RunOutcome.STOPPED, RunOutcome.TIMEOUT) else None, lost)
+    if tripped is not None:
+        return tripped, check
+    if plant is not None and plant.kind is RunOutcome.TIMEOUT:
+        return plant, check
+    if silent is not None:
+        return Outcome(RunOutcome.TIMEOUT, None, f"timeout: {silent}"), check
+    if error is not None:
+        return None, check
+    if done_at is not None:
+        return Outcome(RunOutcome.COMPLETED, done_at, "completed: the mission was flown"), check
+    return Outcome(RunOutcome.TIMEOUT, None, "timeout: the mission was not done"), check
 
 
 def _arm(v: VehicleConnection, say) -> None:

@@ -73,6 +73,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"logs: {o.out}/autopilot.mcap, {o.out}/plant.mcap; summary: {o.out}/summary.json")
     else:
         print(f"quav-sitl: the flight produced no summary ({summary.get('error', 'see the logs in ' + o.out)})")
+        if "outcome" in summary:
+            o_ = summary["outcome"]
+            print(f"outcome: {o_['name']} (exit {o_['exit_code']}): {o_['message']}")
     return status
 
 

@@ -416,6 +416,8 @@ class Autopilot:
             "calibration": dict(self.calibration.results),
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
+                # our time minus the plant's: aligns the logs (the orchestrator's truth check)
+                "offset_s": None if self.sync.offset_us is None else round(self.sync.offset_us * 1e-6, 6),
                 "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},
         }
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 import signal
 import time
 
+from quav_config.outcomes import RunOutcome
+
 from .app import Autopilot
 from .gcs_endpoint import GcsEndpoint
 
-EXIT_OK, EXIT_SILENT = 0, 3
+EXIT_OK, EXIT_SILENT = RunOutcome.STOPPED.code, RunOutcome.TIMEOUT.code   # stopped by a signal; plant silent
 GCS_PERIOD_US = 4000     # the GCS side (incoming commands, telemetry streams) is served at 250 Hz
 
 

@@ -121,7 +121,7 @@ class OutcomeMonitor:
     """
 
     __slots__ = ("limits", "outcome", "_pin", "_cos_att", "_err2", "_pos_since", "_att_since",
-                 "_pin_since", "_pinning", "_was_ground", "_vz", "_pos_err")
+                 "_pin_since", "_pinning", "_was_ground", "_vz", "_pos_err", "_lost_s", "_over_s")
 
     def __init__(self, limits: OutcomeLimits | None = None, omega_max: float = math.inf):
         self.limits = lim = limits or OutcomeLimits()
@@ -129,6 +129,10 @@ class OutcomeMonitor:
         self._pin = lim.pinned_fraction * omega_max
         self._cos_att = math.cos(min(lim.attitude_rad, math.pi))
         self._err2 = lim.position_error_m ** 2
+        # "for more than": the durations, plus a margin far below a step, so float noise in the step
+        # times (0.804 - 0.704 > 0.1) never decides
+        self._lost_s = lim.lost_s + 1e-9
+        self._over_s = lim.over_speed_s + 1e-9
         self._pos_since: float | None = None
         self._att_since: float | None = None
         self._pin_since: list[float | None] = [None] * 4
@@ -194,7 +198,7 @@ class OutcomeMonitor:
             else:
                 if e2 > self._pos_err:
                     self._pos_err = e2
-                if t - since > self.limits.lost_s:
+                if t - since > self._lost_s:
                     lim = self.limits
                     self.trip(RunOutcome.LOST, t, f"lost: truth position error {math.sqrt(e2):.3g} m > "
                               f"{lim.position_error_m:g} m for {lim.lost_s:g} s at t = {_fmt_t(t)} s "
@@ -213,7 +217,7 @@ class OutcomeMonitor:
             since = self._att_since
             if since is None:
                 self._att_since = t
-            elif t - since > lim.lost_s:
+            elif t - since > self._lost_s:
                 which, angle = ("roll", roll) if abs(roll) > lim.attitude_rad else ("pitch", pitch)
                 self.trip(RunOutcome.LOST, t, f"lost: |{which}| {abs(angle):.3g} rad > {lim.attitude_rad:g} rad "
                           f"for {lim.lost_s:g} s at t = {_fmt_t(t)} s (since t = {_fmt_t(since)} s)")
@@ -228,7 +232,7 @@ class OutcomeMonitor:
                 self._pinning = True
                 if since[i] is None:
                     since[i] = t
-                elif t - since[i] > lim.over_speed_s:
+                elif t - since[i] > self._over_s:
                     self.trip(RunOutcome.OVER_SPEED, t, f"over-speed: rotor {i + 1} pinned at {w:.1f} rad/s "
                               f"(>= {lim.pinned_fraction:g} omega_max) for {lim.over_speed_s:g} s at "
                               f"t = {_fmt_t(t)} s (since t = {_fmt_t(since[i])} s)")

@@ -125,7 +125,7 @@ def test_thresholds_come_from_the_scenario_file():
     assert scenario_from_table({"name": "y"}, "y.toml").outcome == OutcomeLimits()
     mon = OutcomeMonitor(sc.outcome)
     assert fly(mon, 1.0, p=(4.0, 0.0, -2.0)) is None
-    assert fly(mon, 1.0, t0=1.0, p=(6.0, 0.0, -2.0)).t == pytest.approx(1.1, abs=DT * 1.5)   # 0.1 s later
+    assert fly(mon, 1.0, t0=1.0, p=(6.0, 0.0, -2.0)).t == pytest.approx(1.101)   # just over 0.1 s later
     with pytest.raises(ConfigError, match="outcome.lost_s"):
         scenario_from_table({"name": "z", "outcome": {"lost_s": -1.0}}, "z.toml")
     with pytest.raises(ConfigError, match="outcome.bogus"):
