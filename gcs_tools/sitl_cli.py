@@ -41,7 +41,7 @@ def cmd_offline(args: argparse.Namespace) -> int:
         print(format_summary(summary))
         if args.out:
             print(f"log: {args.out}")
-    return 0
+    return summary["outcome"]["exit_code"]
 
 
 def cmd_paper_table(args: argparse.Namespace) -> int:
@@ -75,6 +75,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"logs: {o.out}/autopilot.mcap, {o.out}/plant.mcap; summary: {o.out}/summary.json")
     else:
         print(f"quav-sitl: the flight produced no summary ({summary.get('error', 'see the logs in ' + o.out)})")
+        if "outcome" in summary:
+            o_ = summary["outcome"]
+            print(f"outcome: {o_['name']} (exit {o_['exit_code']}): {o_['message']}")
     return status
 
 
