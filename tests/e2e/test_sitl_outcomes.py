@@ -22,7 +22,7 @@ SHORT = str(DATA / "short_line.json")
 def test_a_failing_two_process_run_exits_non_zero_naming_its_outcome(tmp_path, capsys, scenario, name, code, words):
     out = tmp_path / "run"
     assert main(["run", "--scenario", str(DATA / scenario), "--mission", SHORT, "--free-ports",
-                 "--out", str(out)]) == code
+                 "--out", str(out), "--profile", "paper"]) == code
     text = capsys.readouterr().out
     assert f"outcome: {name} (exit {code}): {words}" in text, text
     assert "mission complete" not in text and f"mission did NOT complete: {words}" in text
