@@ -6,7 +6,9 @@ wrench_estimator}.py) linearised about hover at yaw 0, step by step as it runs a
 tanh(sigma/eps) -> sigma/eps (so lambda = lambda1/eps + lambda2), small angles, Euler rates = body
 rates, no saturation, no tilt or feedback bound active, the reference filter in its linear region
 (difference: one- and two-sample backward differences, unclipped; shaped and filter: their
-second-order models, discretised as the code does). The plant is the rigid body's small-signal model
+second-order models, discretised as the code does; "shaped" shapes only what the feedback and the
+estimate add, the planned attitude bypasses it and is the same with and without the disturbance, so the
+model is of that part). The plant is the rigid body's small-signal model
 (x'' = -g theta + F/m, y'' = g phi + F/m, z'' = -du/m + F/m, I eta'' = tau), discretised exactly with
 a zero-order hold: the command computed from sample k acts over [t_k, t_k+1], as in lockstep SITL and
 `quav-sitl offline` (so a command reaches the measurement one sample after the state it was computed

@@ -22,8 +22,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gcs_tools.offline import build_run, fly  # noqa: E402
 from quav_autopilot.control.config import load_profile  # noqa: E402
+from quav_config.outcomes import OutcomeLimits  # noqa: E402
 from quav_sitl_plant.scenario import Scenario  # noqa: E402
 from quav_sitl_plant.wrench import ExternalWrench  # noqa: E402
+
+#: the run-outcome monitor of gcs_tools.offline.fly would stop a diverging run at its first outcome (lost,
+#: over-speed); this script records the divergence itself and stops at 2 m of x error, so the monitor only
+#: stops a non-finite state
+NO_OUTCOME_STOP = OutcomeLimits(position_error_m=1e9, attitude_rad=3.2, lost_s=1e9, over_speed_s=1e9)
 
 COLUMNS = ("t", "ex", "theta", "theta_d", "theta_ref", "theta_dd", "tau_dem", "tau_del", "w1", "w2", "w3", "w4",
            "sat", "clipped", "sigma", "i_theta", "thrust")
@@ -31,8 +37,8 @@ COLUMNS = ("t", "ex", "theta", "theta_d", "theta_ref", "theta_dd", "tau_dem", "t
 
 def record(profile: str, force=(0.1, 0.0, 0.0), duration: float = 1.0, overrides: dict | None = None) -> dict:
     over = {**load_profile(profile), "estimator.feedback": True, **(overrides or {})}
-    run = build_run(Scenario("push", "", "paper", None, ExternalWrench(force_world=force), {}),
-                    controller_overrides=over)
+    run = build_run(Scenario("push", "", "paper", None, ExternalWrench(force_world=force), {},
+                             outcome=NO_OUTCOME_STOP), controller_overrides=over)
     rows: list = []
 
     def hook(t, s, ref, c, plant):
@@ -42,10 +48,13 @@ def record(profile: str, force=(0.1, 0.0, 0.0), duration: float = 1.0, overrides
         if not abs(c.outer.error[0]) < 2.0:           # gone: stop flying
             raise StopIteration
 
+    outcome = None
     try:
-        fly(run, duration=duration, on_step=hook)
+        outcome = fly(run, duration=duration, on_step=hook)["outcome"]
     except StopIteration:
         pass
+    if outcome is not None and outcome["name"] != "completed":
+        print(f"note: {profile}: the outcome monitor stopped the run: {outcome['message']}")
     a = np.array(rows)
     return {name: a[:, i] for i, name in enumerate(COLUMNS)} | {"w_max": run.controller_cfg.omega_max,
                                                                 "profile": profile, "force": force}
