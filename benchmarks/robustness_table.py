@@ -14,7 +14,6 @@ the autopilot's reference (/autopilot/setpoint), matched by simulated time.
 from __future__ import annotations
 
 import argparse
-import bisect
 import json
 import math
 import subprocess
@@ -78,7 +77,7 @@ class _Gone(Exception):
 
 
 def sitl(path: Path, profile: str, lockstep: bool) -> dict:
-    from quav_telemetry import read_log
+    from gcs_tools.truth_check import truth_errors
 
     sc = load_scenario(str(path))
     with tempfile.TemporaryDirectory() as out:
@@ -88,31 +87,18 @@ def sitl(path: Path, profile: str, lockstep: bool) -> dict:
             argv.append("--no-lockstep")
         r = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=900)
         try:
-            truth = read_log(Path(out) / "plant.mcap")
-            ap = read_log(Path(out) / "autopilot.mcap")
-        except Exception as exc:                # no logs: the run did not fly
+            summary = json.loads((Path(out) / "summary.json").read_text())
+            offset = (summary.get("autopilot_stats", {}).get("clock_sync") or {}).get("offset_s") or 0.0
+            t, _, _, err, ok = truth_errors(out, offset)    # the plant's clock, free-running too
+        except (OSError, ValueError, KeyError) as exc:      # no logs: the run did not fly
             return {"exit": r.returncode, "error": str(exc)}
-        ref_t, ref_p = [], []
-        for _, m in ap.messages("/autopilot/setpoint"):
-            ref_t.append(m["t"])
-            ref_p.append(m["p"])
-        rotors = {}
-        for _, m in ap.messages("/autopilot/control"):
-            rotors[round(m["t"], 3)] = m["omega"]
-        samples = []
-        for _, m in truth.messages("/plant/truth"):
-            t = m["t"]
-            i = bisect.bisect_left(ref_t, t)
-            if i >= len(ref_t) or not ref_t:
-                continue
-            if i > 0 and abs(ref_t[i - 1] - t) < abs(ref_t[i] - t):
-                i -= 1
-            p, q = m["p"], ref_p[i]
-            om = rotors.get(round(t, 3))
-            pinned = om is not None and (min(om) <= 1e-6 or max(om) >= 1000.0 - 1e-6)
-            samples.append((t, math.sqrt(sum((a - b) ** 2 for a, b in zip(p, q))), pinned))
+        # the wrench's onset counts from the plant's release (the paper start holds the vehicle until armed)
+        t0 = summary.get("plant_stats", {}).get("release_s") or (float(t[ok][0]) if ok.any() else 0.0)
+        samples = [(float(tk) - t0, float(ek), False) for tk, ek, okk in zip(t, err, ok) if okk]
         out_d = _score(samples, sc.wrench.t_start)
         out_d["exit"] = r.returncode
+        out_d["outcome"] = summary.get("outcome", {}).get("name")
+        out_d["rotor_rad_s"] = summary.get("rotor_rad_s")
         return out_d
 
 
@@ -120,8 +106,11 @@ def fmt(r: dict) -> str:
     if "error" in r:
         return f"no flight (exit {r['exit']})"
     if r["lost"]:
-        return f"LOST (peak {r['peak_m']:.3g} m)"
-    return f"{r['peak_m'] * 1e3:.3g} / {r['peak_after_2s_m'] * 1e3:.3g} mm, pin {r['pinned_s']:.2f} s"
+        return f"LOST (peak {r['peak_m']:.3g} m)" + (f", outcome {r['outcome']}" if r.get("outcome") else "")
+    pin = f"pin {r['pinned_s']:.2f} s" if "rotor_rad_s" not in r else \
+        f"rotors {r['rotor_rad_s'][0]:.0f}-{r['rotor_rad_s'][1]:.0f} rad/s"
+    return f"{r['peak_m'] * 1e3:.3g} / {r['peak_after_2s_m'] * 1e3:.3g} mm, {pin}" + \
+        (f", outcome {r['outcome']}" if r.get("outcome") else "")
 
 
 def main(argv=None) -> int:

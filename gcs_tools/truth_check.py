@@ -19,19 +19,16 @@ from quav_config.outcomes import Outcome, OutcomeLimits, OutcomeMonitor
 from quav_telemetry import read_log
 
 
-def judge_truth(out: str | Path, limits: OutcomeLimits, offset_s: float = 0.0) -> tuple[Outcome | None, dict]:
-    """(the lost outcome if the truth left the reference, else None; what was judged). Missing or
-    empty logs give (None, {"judged": False, "why": ...})."""
+def truth_errors(out: str | Path, offset_s: float = 0.0):
+    """The truth against the reference on the plant's clock: (t, p, ref, err, ok) arrays, ok where a
+    reference brackets the truth sample; raises ValueError when the logs lack either side."""
     out = Path(out)
-    try:
-        truth = read_log(out / "plant.mcap", topics="/plant/truth", allow_truncated=True).series("/plant/truth")
-        sp = read_log(out / "autopilot.mcap", topics="/autopilot/setpoint",
-                      allow_truncated=True).series("/autopilot/setpoint")
-    except (OSError, ValueError, KeyError) as exc:
-        return None, {"judged": False, "why": str(exc)}
+    truth = read_log(out / "plant.mcap", topics="/plant/truth", allow_truncated=True).series("/plant/truth")
+    sp = read_log(out / "autopilot.mcap", topics="/autopilot/setpoint",
+                  allow_truncated=True).series("/autopilot/setpoint")
     t_ref = np.asarray(sp["t"], dtype=float) - offset_s
     if len(t_ref) < 2 or len(truth["t"]) == 0:
-        return None, {"judged": False, "why": "no setpoints or no truth in the logs"}
+        raise ValueError("no setpoints or no truth in the logs")
     gap = 1.5 * float(np.median(np.diff(t_ref)))
     t, p = np.asarray(truth["t"], dtype=float), np.asarray(truth["p"], dtype=float)
     p_ref = np.asarray(sp["p"], dtype=float)
@@ -40,7 +37,16 @@ def judge_truth(out: str | Path, limits: OutcomeLimits, offset_s: float = 0.0) -
     ok = (t0 <= t) & (t <= t1) & (t1 - t0 <= gap)
     w = np.clip((t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0, 1.0)[:, None]
     ref = p_ref[lo] * (1.0 - w) + p_ref[lo + 1] * w       # the two logs' grids need not coincide
-    err = np.linalg.norm(p - ref, axis=1)
+    return t, p, ref, np.linalg.norm(p - ref, axis=1), ok
+
+
+def judge_truth(out: str | Path, limits: OutcomeLimits, offset_s: float = 0.0) -> tuple[Outcome | None, dict]:
+    """(the lost outcome if the truth left the reference, else None; what was judged). Missing or
+    empty logs give (None, {"judged": False, "why": ...})."""
+    try:
+        t, p, ref, err, ok = truth_errors(out, offset_s)
+    except (OSError, ValueError, KeyError) as exc:
+        return None, {"judged": False, "why": str(exc)}
     mon = OutcomeMonitor(limits)
     judge = mon.position
     for k in np.flatnonzero(ok | np.roll(ok, 1)):       # a sample without a reference resets the timer
