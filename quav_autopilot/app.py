@@ -17,7 +17,7 @@ from quav_wire import Encoder, FrameParser, decode
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
 from .control.config import ControllerConfig, controller_config
-from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
+from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry, imu_usable
 from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
@@ -195,8 +195,10 @@ class Autopilot:
             if m is not None:
                 self.inertial.absolute(m)
         (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off     # calibration offsets
-        s = self.inertial.imu(t, (imu.xacc - ax, imu.yacc - ay, imu.zacc - az),
-                              (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz))
+        f = (imu.xacc - ax, imu.yacc - ay, imu.zacc - az)
+        w = (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz)
+        # a broken IMU sample is refused (counted): the estimate keeps its state, the sample its reply
+        s = self.inertial.imu(t, f, w) if imu_usable(f, w, self.source_stats) else None
         self.new_state = False
         if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
             self.state = s

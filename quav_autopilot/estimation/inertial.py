@@ -61,9 +61,10 @@ class InertialAided:
         self._m = s
 
     def imu(self, t: float, f_body: Vec3, gyro: Vec3) -> VehicleState | None:
-        """One IMU sample at t (specific force [m/s^2], body rates [rad/s]); the state, once started."""
-        if self._p is None:
-            return None
+        """One IMU sample at t (specific force [m/s^2], body rates [rad/s]); the state, once started. A
+        non-finite sample gives None and leaves the estimate as it was (callers bound the range too)."""
+        if self._p is None or not math.isfinite(f_body[0] + f_body[1] + f_body[2] + gyro[0] + gyro[1] + gyro[2]):
+            return None                          # not started, or a non-finite sample (never integrated)
         dt = t - self._t
         if dt <= 0.0 or dt > 0.1:                # a repeat, or a gap: restart from the measurement
             m = self._m

@@ -3,7 +3,9 @@
 mocap (ODOMETRY: position, attitude, velocity and body rates, as a motion-capture system gives them) and
 ground truth (HIL_STATE_QUATERNION) are taken as they are; an estimator on HIL_SENSOR + HIL_GPS will be
 a third source with the same output, so control code never changes. Samples that are not finite, have a
-non-unit quaternion or positions beyond any plausible flight are refused and counted, never used.
+non-unit quaternion or positions beyond any plausible flight are refused and counted, never used; so
+are IMU samples (HIL_SENSOR, for the IMU-aided source) that are not finite or beyond any real IMU's
+range (`imu_refused`).
 """
 from __future__ import annotations
 
@@ -15,13 +17,16 @@ MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_BODY_FRD = 12
 MAV_FRAME_LOCAL_FRD = 20
 _MAX_ABS = 1e5          # m, m/s, rad/s: anything larger is a broken sample
+IMU_MAX_ACCEL = 2000.0  # m/s^2 (~200 g) and
+IMU_MAX_GYRO = 200.0    # rad/s (~11500 deg/s): several times any MEMS IMU's range; beyond: a broken sample
 
 
 class SourceStats:
-    __slots__ = ("accepted", "nonfinite", "bad_quaternion", "out_of_range", "bad_frame")
+    __slots__ = ("accepted", "nonfinite", "bad_quaternion", "out_of_range", "bad_frame", "imu_refused")
 
     def __init__(self):
         self.accepted = self.nonfinite = self.bad_quaternion = self.out_of_range = self.bad_frame = 0
+        self.imu_refused = 0
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__slots__}
@@ -43,6 +48,17 @@ def _checked(t, p, v, q, w, stats: SourceStats) -> VehicleState | None:
     stats.accepted += 1
     inv = 1.0 / n
     return VehicleState(t, p, v, (q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv), w)
+
+
+def imu_usable(f, w, stats: SourceStats) -> bool:
+    """Whether an IMU sample (specific force f [m/s^2], body rates w [rad/s]) is finite and within
+    IMU_MAX_ACCEL / IMU_MAX_GYRO; a refused one is counted (`imu_refused`)."""
+    # NaN fails every comparison, so the bounds test refuses it together with +-inf
+    if (abs(f[0]) <= IMU_MAX_ACCEL and abs(f[1]) <= IMU_MAX_ACCEL and abs(f[2]) <= IMU_MAX_ACCEL
+            and abs(w[0]) <= IMU_MAX_GYRO and abs(w[1]) <= IMU_MAX_GYRO and abs(w[2]) <= IMU_MAX_GYRO):
+        return True
+    stats.imu_refused += 1
+    return False
 
 
 def from_odometry(rec, t: float, stats: SourceStats) -> VehicleState | None:

@@ -56,3 +56,15 @@ def test_a_gap_restarts_from_the_fix():
     est.absolute(VehicleState(5.0, (4.0, 5.0, -6.0), (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0)))
     s = est.imu(5.0, (0.0, 0.0, -G), (0.0, 0.0, 0.0))                  # 5 s later: restart
     assert s.p == (4.0, 5.0, -6.0)
+
+
+def test_a_non_finite_imu_sample_is_not_integrated():
+    """math.sin(inf) used to raise out of _integrate; NaN used to poison the estimate for good."""
+    est = InertialAided()
+    q = (1.0, 0.0, 0.0, 0.0)
+    est.absolute(VehicleState(0.0, (1.0, 2.0, -3.0), (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0)))
+    good = est.imu(0.001, (0.0, 0.0, -G), (0.0, 0.0, 0.0))
+    for f, w in (((0.0, 0.0, -G), (math.inf, 0.0, 0.0)), ((math.nan, 0.0, -G), (0.0, 0.0, 0.0))):
+        assert est.imu(0.002, f, w) is None
+    s = est.imu(0.002, (0.0, 0.0, -G), (0.0, 0.0, 0.0))
+    assert s.is_finite() and s.p == pytest.approx(good.p, abs=1e-6)

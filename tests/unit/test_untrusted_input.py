@@ -1,0 +1,126 @@
+"""Input that must not crash or hang the autopilot: CRC-valid HIL frames with non-finite or absurd
+fields, time stamps that jump, and messages whose handling raises (the "Trust" issue).
+
+The autopilot is fed the plant's real HIL datagrams (quav_sitl_plant.hil.HilLink over a held plant: the
+vehicle sits still at 2 m), with one frame re-encoded with bad fields (same sender, same sequence
+number, valid CRC). No sockets, no clock: everything runs on the samples' own time.
+"""
+import dataclasses
+import math
+
+import pytest
+
+from quav_autopilot.app import Autopilot
+from quav_autopilot.config import autopilot_config
+from quav_autopilot.control.config import controller_config
+from quav_sitl_plant.dynamics import Plant
+from quav_sitl_plant.hil import HilLink
+from quav_sitl_plant.vehicle import load_vehicle
+from quav_wire import (MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY, FrameParser)
+from quav_wire.codec import Encoder
+
+MSG_ID_HIL_GPS = 113
+SOURCES = ("odometry", "ground_truth", "ground_truth_imu")
+HELD = (0.0, 0.0, -2.0)
+NAN, INF = math.nan, math.inf
+
+
+class HilRig:
+    """An Autopilot (lockstep unless told) fed by a held plant's HIL datagrams."""
+
+    def __init__(self, source: str, lockstep: bool = True):
+        cfg = dataclasses.replace(autopilot_config(), state_source=source, lockstep=lockstep)
+        ctrl = controller_config()
+        self.ap = Autopilot(cfg, ctrl)
+        self.plant = Plant(load_vehicle(), ctrl.dt, position=HELD, held=True)
+        self.hil = HilLink(self.plant, sysid=cfg.sysid)
+        self.parser = FrameParser()
+
+    def sample(self) -> bytes:
+        return self.hil.sample()
+
+    def step(self, data: bytes | None = None):
+        """One sample (or `data`) to the autopilot, then one plant step; the autopilot's reply."""
+        reply = self.ap.on_hil(self.sample() if data is None else data)
+        self.ap.after_step(self.ap.clock.now)
+        self.plant.step((0.0, 0.0, 0.0, 0.0))
+        return reply
+
+    def run(self, n: int) -> None:
+        for _ in range(n):
+            self.step()
+
+    def until(self, msgid: int) -> bytes:
+        """Step until the next sample holds `msgid`; that sample (not yet sent)."""
+        for _ in range(500):
+            data = self.sample()
+            if msgid in [f.msgid for f in self.parser.feed(data)]:
+                return data
+            self.step(data)
+        raise AssertionError(f"no message {msgid} in 500 samples")
+
+    def corrupt(self, data: bytes, msgid: int, **changes) -> bytes:
+        """`data` with its `msgid` frame re-encoded with `changes` (CRC-valid); every frame when msgid is None."""
+        out = b""
+        for f in self.parser.feed(data):
+            if msgid is None or f.msgid == msgid:
+                out += Encoder(f.sysid, f.compid, f.seq).encode(f.msg._replace(**changes))
+            else:
+                out += f.raw
+        return out
+
+
+# ---------------------------------------------------------------------------------------- non-finite
+
+
+BAD_FIELDS = [
+    (MSG_ID_HIL_SENSOR, dict(xgyro=INF)), (MSG_ID_HIL_SENSOR, dict(ygyro=NAN)),
+    (MSG_ID_HIL_SENSOR, dict(zacc=NAN)), (MSG_ID_HIL_SENSOR, dict(xacc=-INF)),
+    (MSG_ID_HIL_SENSOR, dict(zgyro=3e38)),
+    (MSG_ID_HIL_STATE_QUATERNION, dict(attitude_quaternion=(NAN, 0.0, 0.0, 0.0))),
+    (MSG_ID_HIL_STATE_QUATERNION, dict(rollspeed=INF)),
+    (MSG_ID_HIL_STATE_QUATERNION, dict(lat=2 ** 31 - 1, lon=-(2 ** 31))),
+    (MSG_ID_ODOMETRY, dict(x=NAN)), (MSG_ID_ODOMETRY, dict(vz=INF)),
+    (MSG_ID_ODOMETRY, dict(q=(1.0, NAN, 0.0, 0.0))),
+    (MSG_ID_HIL_GPS, dict(lat=2 ** 31 - 1, vel=65535, vn=-32768)),
+]
+
+
+@pytest.mark.parametrize("source", SOURCES)
+@pytest.mark.parametrize("msgid,changes", BAD_FIELDS, ids=lambda v: str(v))
+def test_non_finite_or_absurd_hil_fields_are_dropped_and_the_estimate_keeps_its_good_state(source, msgid, changes):
+    rig = HilRig(source)
+    rig.run(30)
+    ap = rig.ap
+    good = ap.state
+    assert good is not None and good.is_finite()
+    bad = rig.corrupt(rig.until(msgid), msgid, **changes)
+    before = ap.source_stats.as_dict()
+    rig.step(bad)                                   # must not raise
+    s = ap.state
+    assert s.is_finite() and math.dist(s.p, HELD) < 0.05 and abs(s.q[0]) > 0.999, s
+    used = (msgid == MSG_ID_ODOMETRY and source == "odometry") or \
+        (msgid == MSG_ID_HIL_STATE_QUATERNION and source != "odometry") or \
+        (msgid == MSG_ID_HIL_SENSOR and source == "ground_truth_imu")
+    after = ap.source_stats.as_dict()
+    if used:                                        # refused by the source and counted
+        assert after["accepted"] == before["accepted"] or msgid == MSG_ID_HIL_SENSOR, (before, after)
+        refused = {k: after[k] - before[k] for k in after if k != "accepted" and after[k] != before[k]}
+        assert sum(refused.values()) == 1, (before, after)
+    # later good samples are taken again: the estimate moves on in time and stays put in space
+    t_bad = ap.state.t
+    rig.run(30)
+    s = ap.state
+    assert s.t > t_bad and s.is_finite() and math.dist(s.p, HELD) < 0.05, s
+    assert ap.control_errors == 0
+
+
+def test_an_infinite_gyro_on_the_imu_source_is_counted_as_a_refused_imu_sample():
+    rig = HilRig("ground_truth_imu")
+    rig.run(30)
+    for k, changes in enumerate((dict(xgyro=INF), dict(ygyro=NAN), dict(zacc=NAN), dict(zgyro=3e38))):
+        rig.step(rig.corrupt(rig.sample(), MSG_ID_HIL_SENSOR, **changes))
+        assert rig.ap.source_stats.imu_refused == k + 1
+    rig.run(30)
+    assert rig.ap.source_stats.imu_refused == 4 and rig.ap.state.is_finite()
+    assert rig.ap.stats_dict()["state_source"]["imu_refused"] == 4
