@@ -79,6 +79,7 @@ class Autopilot:
         self.held_commands = 0          # control periods without a new state: last command kept
         self._ctrl_state_t: float | None = None   # time of the state the cascade last ran on
         self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
+        self.time_jumps = 0             # lockstep HIL samples too far ahead in time (dropped; runtime/clock.py)
         self.wrong_sysid = 0            # HIL frames from another system (dropped)
         self.control_errors = 0
         self.plant_heartbeats = 0
@@ -145,7 +146,8 @@ class Autopilot:
         if now_us is not None:
             self.new_state = False
             if state_rec is not None:
-                self.new_state = self._take_state(state_rec, self.sync.local_us(state_rec.time_usec, now_us) * 1e-6)
+                local = self.sync.local_us(state_rec.time_usec, now_us)     # None: a forward jump, dropped
+                self.new_state = local is not None and self._take_state(state_rec, local * 1e-6)
             if sample_us is not None:
                 self.sensor_samples += 1
             return None
@@ -154,7 +156,7 @@ class Autopilot:
                 self._take_state(state_rec, self.clock.now)
             return None
         if not self.clock.set(sample_us):
-            self.backwards_samples += 1
+            self._time_refused(sample_us)
             return None
         self.sensor_samples += 1
         t = self.clock.now
@@ -164,6 +166,13 @@ class Autopilot:
             self._control(t)
         self._new_sample = True
         return self.actuator_message(sample_us)
+
+    def _time_refused(self, sample_us: int) -> None:
+        """Count a lockstep sample the clock refused: back in time, or too far ahead."""
+        if sample_us < self.clock.now_us:
+            self.backwards_samples += 1
+        else:
+            self.time_jumps += 1
 
     def _calibration_sample(self, hs) -> None:
         """A raw HIL_SENSOR sample for the running calibration (groups without new data left out)."""
@@ -184,11 +193,15 @@ class Autopilot:
             return None
         if now_us is None:
             if not self.clock.set(sample_us):
-                self.backwards_samples += 1
+                self._time_refused(sample_us)
                 return None
             t = self.clock.now
         else:
-            t = self.sync.local_us(sample_us, now_us) * 1e-6
+            local = self.sync.local_us(sample_us, now_us)
+            if local is None:                   # a forward jump: dropped (counted by the sync)
+                self.new_state = False
+                return None
+            t = local * 1e-6
         self.sensor_samples += 1
         if gt_rec is not None:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
@@ -407,6 +420,8 @@ class Autopilot:
             "stale_samples": self.stale_samples,
             "held_commands": self.held_commands,
             "backwards_samples": self.backwards_samples,
+            "time_jumps": self.time_jumps,
+            "clock_rebases": self.clock.rebases,
             "wrong_sysid": self.wrong_sysid,
             "control_errors": self.control_errors,
             "state_source": self.source_stats.as_dict(),
@@ -417,7 +432,8 @@ class Autopilot:
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
             "clock_sync": None if self.cfg.lockstep else {
-                "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
+                "resets": self.sync.resets, "jumps": self.sync.jumps, "rebases": self.sync.rebases,
+                "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
                 # our time minus the plant's: aligns the logs (the orchestrator's truth check)
                 "offset_s": None if self.sync.offset_us is None else round(self.sync.offset_us * 1e-6, 6),
                 "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},

@@ -53,3 +53,39 @@ def test_sim_clock_refuses_to_go_back():
     c = SimClock()
     assert c.set(1000) and c.now == pytest.approx(1e-3)
     assert not c.set(999) and c.now_us == 1000 and c.backwards == 1
+
+
+def test_sim_clock_drops_a_forward_jump_beyond_the_limit_and_takes_the_next_real_sample():
+    from quav_autopilot.runtime.clock import MAX_FORWARD_JUMP_US
+    c = SimClock()
+    assert c.set(5_000_000_000)                      # the first sample sets the time base, wherever it is
+    for huge in (5_000_000_000 + MAX_FORWARD_JUMP_US + 1, 9_300_000_000_000_000, 2 ** 64 - 1):
+        assert not c.set(huge) and c.now_us == 5_000_000_000
+    assert c.jumps == 3 and c.backwards == 0
+    assert c.set(5_000_001_000) and c.now_us == 5_000_001_000      # the real clock goes on
+    assert c.set(5_000_001_000 + MAX_FORWARD_JUMP_US)               # the limit itself is a step
+
+
+def test_sim_clock_takes_a_new_base_only_once_it_holds_for_rebase_samples():
+    from quav_autopilot.runtime.clock import MAX_FORWARD_JUMP_US, REBASE_SAMPLES
+    c = SimClock()
+    assert c.set(0)
+    far = 10 * MAX_FORWARD_JUMP_US
+    for k in range(REBASE_SAMPLES - 1):              # a consistent new base, one sample short ...
+        assert not c.set(far + 1000 * k)
+    assert c.set(1000)                               # ... broken by a real sample: back to the start
+    for k in range(REBASE_SAMPLES - 1):
+        assert not c.set(far + 1000 * k)
+    assert c.set(far + 1000 * REBASE_SAMPLES) and c.rebases == 1    # held long enough: taken
+    assert c.jumps == 2 * (REBASE_SAMPLES - 1)
+
+
+def test_the_real_time_mapping_ignores_a_forward_jump_and_stays_continuous():
+    from quav_autopilot.runtime.clock import MAX_FORWARD_JUMP_US
+    sync = SampleClockSync(drift_us=0.0)
+    for k in range(100):
+        sync.local_us(1000 * k, 2_000_000 + 1000 * k)
+    assert sync.local_us(2 ** 63, 2_100_000) is None                 # dropped, counted
+    assert sync.local_us(99_000 + MAX_FORWARD_JUMP_US + 1, 2_100_100) is None
+    assert sync.jumps == 2 and sync.resets == 0
+    assert sync.local_us(100_000, 2_100_200) == 2_100_000            # mapping as before the jump

@@ -124,3 +124,53 @@ def test_an_infinite_gyro_on_the_imu_source_is_counted_as_a_refused_imu_sample()
     rig.run(30)
     assert rig.ap.source_stats.imu_refused == 4 and rig.ap.state.is_finite()
     assert rig.ap.stats_dict()["state_source"]["imu_refused"] == 4
+
+
+# ---------------------------------------------------------------------------------------- time jumps
+
+
+@pytest.mark.parametrize("source", SOURCES)
+@pytest.mark.parametrize("jump_us", [2_000_000, 10 ** 12, 9_300_000_000_000_000, 2 ** 64 - 1])
+def test_a_sample_far_ahead_in_time_is_dropped_and_counted_not_latched(source, jump_us):
+    """Lockstep: the vehicle's clock is HIL_SENSOR.time_usec. A CRC-valid sample far in the future used to
+    become the clock: every later real sample was "backwards", the autopilot went silent."""
+    rig = HilRig(source)
+    rig.run(30)
+    ap = rig.ap
+    t0 = ap.clock.now_us
+    data = rig.sample()
+    future = rig.corrupt(data, None, time_usec=min(2 ** 64 - 1, rig.hil.time_us + jump_us))
+    assert rig.ap.on_hil(future) is None                   # no reply: not a sample of this run
+    assert ap.clock.now_us == t0 and ap.time_jumps == 1 and ap.backwards_samples == 0
+    assert ap.stats_dict()["time_jumps"] == 1
+    assert rig.step(data) is not None                      # the real sample is answered
+    for _ in range(30):
+        assert rig.step() is not None
+    assert ap.clock.now_us == rig.hil.time_us - rig.hil.dt_us and ap.state.t == pytest.approx(ap.clock.now)
+    out = ap.gcs.tick(ap.clock.now) if ap.gcs is not None else []
+    assert out is not None
+
+
+@pytest.mark.parametrize("source", SOURCES)
+def test_real_time_a_sample_far_ahead_does_not_move_the_clock_mapping(source):
+    rig = HilRig(source, lockstep=False)
+    receipt = 1_000_000
+
+    def feed(data):
+        nonlocal receipt
+        receipt += 1000
+        rig.ap.on_hil(data, receipt)
+        rig.plant.step((0.0, 0.0, 0.0, 0.0))
+
+    for _ in range(30):
+        feed(rig.sample())
+    ap = rig.ap
+    t_before = ap.state.t
+    data = rig.sample()
+    feed(rig.corrupt(data, None, time_usec=2 ** 63))
+    assert ap.sync.jumps >= 1 and ap.state.t == t_before
+    for _ in range(30):
+        feed(rig.sample())
+    # the state's time goes on at the remote's spacing from where it was (31 ms; ground truth: 200 Hz)
+    assert 0.025 <= ap.state.t - t_before <= 0.036 and ap.state.is_finite()
+    assert ap.stats_dict()["clock_sync"]["jumps"] >= 1
