@@ -86,6 +86,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
+from quav_wire.ints import INT32, boot_ms, clamp_int, time_ns, time_us
 
 from ..control.euler_model import euler_from_quaternion
 from ..estimation.state import VehicleState
@@ -275,8 +276,7 @@ def lla_to_ned(home_lla: tuple[float, float, float], home_ned, lat: float, lon: 
     return home_ned[0] + n, home_ned[1] + e, home_ned[2] - (alt - alt0)
 
 
-def _clamp_int(value: float, lo: int, hi: int) -> int:
-    return max(lo, min(hi, int(round(value))))
+_clamp_int = clamp_int     # quav_wire.ints: NaN/inf/out-of-range safe
 
 
 def _as_int(value: float) -> int | None:
@@ -625,7 +625,7 @@ class GcsLink:
             if name == "HEARTBEAT":
                 self.peers[src] = (now, msg.type)
             elif name == "TIMESYNC" and msg.tc1 == 0:   # a request: answer with our time [ns]
-                return [self._mav.timesync_encode(int(round(now * 1e9)), msg.ts1)]
+                return [self._mav.timesync_encode(time_ns(now), msg.ts1)]
             return []
         self.unknown += 1
         self.unknown_types[name] = self.unknown_types.get(name, 0) + 1
@@ -896,7 +896,7 @@ class GcsLink:
             interval = -1 if interval is None else interval
         else:
             interval = 0               # not available
-        return MAV_RESULT_ACCEPTED, "", [self._mav.message_interval_encode(msgid, interval)]
+        return MAV_RESULT_ACCEPTED, "", [self._mav.message_interval_encode(msgid, clamp_int(interval, *INT32))]
 
     def _ack(self, command: int, result: int, dst: Peer, progress: int = 0):
         return self._mav.command_ack_encode(command, int(result), progress, 0, dst[0], dst[1])
@@ -1020,7 +1020,7 @@ class GcsLink:
 
     @staticmethod
     def _boot_ms(now: float) -> int:
-        return int(now * 1000.0) & 0xFFFFFFFF
+        return boot_ms(now)
 
     def _heartbeat(self, now: float):
         base, custom = modes.encode(self.sup.mode, self.sup.armed)
@@ -1050,8 +1050,8 @@ class GcsLink:
             health |= SENSOR_GEOFENCE
         b = self.outputs.battery
         volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
-            min(UINT16_MAX - 1, int(round(b.voltage_v * 1000.0))), min(32767, int(round(b.current_a * 100.0))),
-            int(round(100.0 * b.remaining)))
+            clamp_int(b.voltage_v * 1000.0, 0, UINT16_MAX - 1), clamp_int(b.current_a * 100.0, -1, 32767),
+            clamp_int(100.0 * b.remaining, 0, 100))
         return self._mav.sys_status_encode(
             present, enabled, health, 0,
             volt, amps, left,
@@ -1079,7 +1079,7 @@ class GcsLink:
         lat, lon, alt = ned_to_lla(self.cfg.home_lla, home, s.p)
         w, x, y, z = s.q
         yaw = math.degrees(euler_from_quaternion(w, x, y, z)[2]) % 360.0
-        hdg = int(round(yaw * 100.0)) % 36000
+        hdg = clamp_int(yaw * 100.0, 0, 36000) % 36000
         i32, i16 = (-(2 ** 31), 2 ** 31 - 1), (-(2 ** 15), 2 ** 15 - 1)
         return self._mav.global_position_int_encode(
             self._boot_ms(now), _clamp_int(lat * 1e7, *i32), _clamp_int(lon * 1e7, *i32),
@@ -1097,7 +1097,7 @@ class GcsLink:
         return self._mav.home_position_encode(
             _clamp_int(lat * 1e7, *i32), _clamp_int(lon * 1e7, *i32), _clamp_int(alt * 1000.0, *i32),
             float(home[0]), float(home[1]), float(home[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-            int(round(now * 1e6)))
+            time_us(now))
 
     def _mission_current(self, now: float):
         flown = self.sup.flying_replaced_plan
@@ -1112,7 +1112,7 @@ class GcsLink:
         lat, lon, alt = ned_to_lla(self.cfg.home_lla, self.sup.cfg.home, (0.0, 0.0, 0.0))
         i32 = (-(2 ** 31), 2 ** 31 - 1)
         return self._mav.gps_global_origin_encode(_clamp_int(lat * 1e7, *i32), _clamp_int(lon * 1e7, *i32),
-                                                  _clamp_int(alt * 1000.0, *i32), int(round(now * 1e6)))
+                                                  _clamp_int(alt * 1000.0, *i32), time_us(now))
 
     def _autopilot_version(self, now: float):
         major, minor, patch = self.cfg.sw_version

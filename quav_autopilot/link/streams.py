@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass, field
 
 from ..control.euler_model import euler_from_quaternion
+from quav_wire.ints import INT16, UINT16, boot_ms, clamp_int, time_ns, time_us
+
 from ..estimation.state import VehicleState
 
 MSG_SYSTEM_TIME = 2
@@ -40,8 +42,7 @@ DEBUG_VECTS = ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS")
 _I32 = (-(2 ** 31), 2 ** 31 - 1)
 
 
-def _clamp(v: float, lo: int, hi: int) -> int:
-    return lo if v != v else max(lo, min(hi, int(round(v))))
+_clamp = clamp_int         # every integer field goes through it: nothing out of range reaches the packer
 
 
 @dataclass
@@ -78,8 +79,8 @@ def vfr_hud(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, hom
     if s is None:
         return None
     gs = math.hypot(s.v[0], s.v[1])
-    heading = int(round(math.degrees(_yaw(s)))) % 360
-    throttle = int(round(100.0 * min(1.0, max(0.0, out.thrust_n / out.thrust_max_n)))) if out.valid else 0
+    heading = _clamp(math.degrees(_yaw(s)), -360, 360) % 360
+    throttle = _clamp(100.0 * out.thrust_n / out.thrust_max_n, 0, 100) if out.valid else 0
     alt = home_lla[2] + (home_ned[2] - s.p[2])
     return mav.vfr_hud_encode(gs, gs, heading, throttle, alt, -s.v[2])
 
@@ -90,8 +91,8 @@ def gps_raw_int(mav, now: float, s: VehicleState | None, out: Outputs, home_lla,
         return None
     lat, lon, alt = ned_to_lla(home_lla, home_ned, s.p)
     vel = math.hypot(s.v[0], s.v[1])
-    cog = int(round(math.degrees(math.atan2(s.v[1], s.v[0])) * 100.0)) % 36000 if vel > 0.05 else 65535
-    return mav.gps_raw_int_encode(int(round(now * 1e6)), 3, _clamp(lat * 1e7, *_I32), _clamp(lon * 1e7, *_I32),
+    cog = _clamp(math.degrees(math.atan2(s.v[1], s.v[0])) * 100.0, -36000, 36000) % 36000 if vel > 0.05 else 65535
+    return mav.gps_raw_int_encode(time_us(now), 3, _clamp(lat * 1e7, *_I32), _clamp(lon * 1e7, *_I32),
                                   _clamp(alt * 1000.0, *_I32), 50, 50, _clamp(vel * 100.0, 0, 65534), cog, 12)
 
 
@@ -99,7 +100,7 @@ def attitude_quaternion(mav, now: float, s: VehicleState | None, out: Outputs, h
     if s is None:
         return None
     w, x, y, z = s.q
-    return mav.attitude_quaternion_encode(int(now * 1000.0) & 0xFFFFFFFF, w, x, y, z, *s.omega,
+    return mav.attitude_quaternion_encode(boot_ms(now), w, x, y, z, *s.omega,
                                           [0.0, 0.0, 0.0, 0.0])
 
 
@@ -107,16 +108,16 @@ def nav_controller_output(mav, now: float, s: VehicleState | None, out: Outputs,
     if s is None or not out.valid or out.ref_p is None:
         return None
     d = [r - p for r, p in zip(out.ref_p, s.p)]
-    bearing = int(round(math.degrees(math.atan2(d[1], d[0])))) if math.hypot(d[0], d[1]) > 1e-3 else 0
+    bearing = _clamp(math.degrees(math.atan2(d[1], d[0])), *INT16) if math.hypot(d[0], d[1]) > 1e-3 else 0
     return mav.nav_controller_output_encode(
-        math.degrees(out.eta_d[0]), math.degrees(out.eta_d[1]), int(round(math.degrees(out.eta_d[2]))),
-        bearing, _clamp(math.hypot(d[0], d[1], d[2]), 0, 65535), s.p[2] - out.ref_p[2], 0.0,
+        math.degrees(out.eta_d[0]), math.degrees(out.eta_d[1]), _clamp(math.degrees(out.eta_d[2]), *INT16),
+        bearing, _clamp(math.hypot(d[0], d[1], d[2]), *UINT16), s.p[2] - out.ref_p[2], 0.0,
         0.0)
 
 
 def servo_output_raw(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, home_ned):
     pwm = [_clamp(1000.0 + 1000.0 * u, 1000, 2000) for u in out.u] if out.valid else [0] * 4
-    return mav.servo_output_raw_encode(int(round(now * 1e6)) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0,
+    return mav.servo_output_raw_encode(time_us(now) & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0,
                                        0, 0, 0, 0, 0, 0, 0, 0)
 
 
@@ -124,8 +125,8 @@ def battery_status(mav, now: float, s: VehicleState | None, out: Outputs, home_l
     b = out.battery
     if b is None:
         return None
-    cells = [min(65534, int(round(b.voltage_v / b.cfg.cells * 1000.0)))] * b.cfg.cells + [65535] * (10 - b.cfg.cells)
-    remaining = int(round(100.0 * b.remaining))
+    cells = [_clamp(b.voltage_v / b.cfg.cells * 1000.0, 0, 65534)] * b.cfg.cells + [65535] * (10 - b.cfg.cells)
+    remaining = _clamp(100.0 * b.remaining, 0, 100)
     return mav.battery_status_encode(0, 1, 1, 32767, cells, _clamp(b.current_a * 100.0, -1, 32767),
                                      _clamp(b.used_mah, -1, 2 ** 31 - 1), _clamp(b.energy_j / 100.0, -1, 2 ** 31 - 1),
                                      remaining, 0, 1 if remaining > 30 else (2 if remaining > 15 else 3),
@@ -137,23 +138,23 @@ def altitude(mav, now: float, s: VehicleState | None, out: Outputs, home_lla, ho
         return None
     rel = home_ned[2] - s.p[2]
     amsl = home_lla[2] + rel
-    return mav.altitude_encode(int(round(now * 1e6)), amsl, amsl, -s.p[2], rel, float("nan"), max(0.0, rel))
+    return mav.altitude_encode(time_us(now), amsl, amsl, -s.p[2], rel, float("nan"), max(0.0, rel))
 
 
 def system_time(mav, now: float, s, out, home_lla, home_ned):
-    return mav.system_time_encode(0, int(now * 1000.0) & 0xFFFFFFFF)
+    return mav.system_time_encode(0, boot_ms(now))
 
 
 def timesync(mav, now: float, s, out, home_lla, home_ned):
     """A request (tc1 = 0) stamped with our time [ns], as PX4 sends them."""
-    return mav.timesync_encode(0, int(round(now * 1e9)))
+    return mav.timesync_encode(0, time_ns(now))
 
 
 def debug_vect(mav, now: float, s, out: Outputs, home_lla, home_ned):
     """The DEBUG_VECTS, together (a list: ground tools read them by name, e.g. quav-gcs status)."""
     if not out.valid:
         return None
-    t_us = int(round(now * 1e6))
+    t_us = time_us(now)
     values = {"POS_ERR": out.pos_err, "F_HAT": out.f_hat, "TAU_HAT": out.tau_hat, "PROGRESS": out.progress}
     return [mav.debug_vect_encode(name.encode(), t_us, *(float(c) for c in values[name])) for name in DEBUG_VECTS]
 

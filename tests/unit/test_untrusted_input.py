@@ -174,3 +174,79 @@ def test_real_time_a_sample_far_ahead_does_not_move_the_clock_mapping(source):
     # the state's time goes on at the remote's spacing from where it was (31 ms; ground truth: 200 Hz)
     assert 0.025 <= ap.state.t - t_before <= 0.036 and ap.state.is_finite()
     assert ap.stats_dict()["clock_sync"]["jumps"] >= 1
+
+
+# ---------------------------------------------------------------------------------------- integer packing
+
+import os  # noqa: E402
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from quav_autopilot.estimation.state import VehicleState  # noqa: E402
+from quav_autopilot.link.gcs import GcsLink  # noqa: E402
+from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig  # noqa: E402
+from quav_autopilot.telemetry.battery import Battery  # noqa: E402
+
+GCS = (255, 190)
+MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_GET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 510, 512
+INT64_MAX = 2 ** 63 - 1
+
+
+class GcsRig:
+    """A GcsLink over a Supervisor, a pymavlink GCS on the other side (as tests/unit/test_gcs_link.py)."""
+
+    def __init__(self):
+        self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: None)
+        self.link = GcsLink(self.sup)
+        self.g = mavlink.MAVLink(None, *GCS)
+        self.vparse, self.gparse = mavlink.MAVLink(None), mavlink.MAVLink(None)
+        self.now = 0.0
+
+    def wire_out(self, msgs):
+        out = []
+        for m in msgs:
+            out += self.gparse.parse_buffer(self.link.encode(m)) or []
+        return out
+
+    def send(self, msg):
+        buf = msg.pack(self.g)
+        self.g.seq = (self.g.seq + 1) % 256
+        out = []
+        for m in self.vparse.parse_buffer(buf) or []:
+            out += self.link.handle(m, self.now)
+        assert self.link.handler_errors == 0, self.link.last_error
+        return self.wire_out(out)
+
+    def command(self, cmd, *params):
+        p = list(params) + [0.0] * (7 - len(params))
+        return self.send(self.g.command_long_encode(1, 1, cmd, 0, *p))
+
+
+# the vehicle's clock can reach 2^64-1 us (HIL_SENSOR.time_usec is a uint64); int64 ns ends at 9.2e15 us
+@pytest.mark.parametrize("now", [9.3e9, 1.8446744073709552e13])
+def test_every_message_packs_at_any_time_the_clock_can_show(now):
+    rig = GcsRig()
+    rig.now = now
+    s = VehicleState(now, (1e5, -1e5, 1e5), (1e5, -1e5, 1e5), (1.0, 0.0, 0.0, 0.0), (1e5, 1e5, 1e5))
+    rig.sup.observe(s)
+    rig.link.update_state(s)
+    rig.link.outputs.battery = Battery()
+    rig.link.update_outputs((0.5,) * 4, 10.0, 20.0, (0.0, 0.0, 0.0), (-1e5, 1e5, -1e5), (1e5,) * 3, (0.0,) * 3,
+                            (0.0,) * 3, (now, now, 1.0))
+    (ts,) = [m for m in rig.send(rig.g.timesync_encode(0, 123)) if m.get_type() == "TIMESYNC"]    # answered
+    assert ts.tc1 == INT64_MAX and ts.ts1 == 123
+    for msgid in list(rig.link._streams):                        # every stream at 1 kHz, one tick
+        rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1000)
+    names = {m.get_type() for m in rig.wire_out(rig.link.tick(now))}
+    assert {"TIMESYNC", "SYSTEM_TIME", "GPS_RAW_INT", "ALTITUDE", "DEBUG_VECT", "SERVO_OUTPUT_RAW"} <= names, names
+    for msgid in (148, 242, 49):                                 # AUTOPILOT_VERSION, HOME_POSITION, GPS_GLOBAL_ORIGIN
+        out = rig.command(MAV_CMD_REQUEST_MESSAGE, msgid)
+        assert [m.result for m in out if m.get_type() == "COMMAND_ACK"] == [0]
+
+
+def test_a_huge_message_interval_is_reported_clamped_to_the_int32_field():
+    rig = GcsRig()
+    rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, 33, 1e12)          # accepted (finite, positive)
+    (iv,) = [m for m in rig.command(MAV_CMD_GET_MESSAGE_INTERVAL, 33) if m.get_type() == "MESSAGE_INTERVAL"]
+    assert iv.interval_us == 2 ** 31 - 1

@@ -494,3 +494,14 @@ def test_loopback_forms_accepted():
         ZenohLink(1, "gcs", "tcp/127.0.0.1:7447", listen=True)
     with pytest.raises(ValueError):
         ZenohLink(1, "plant", "127.0.0.1:7447", listen=True)   # locator needs a protocol
+
+
+def test_integer_fields_clamp_nan_inf_and_out_of_range():
+    import math
+    from quav_wire.ints import INT16, INT64, UINT64, boot_ms, clamp_int, time_ns, time_us
+    assert [clamp_int(v, *INT16) for v in (math.nan, math.inf, -math.inf, 1e300, 2.5, -40000)] == \
+        [0, 32767, -32768, 32767, 2, -32768]
+    assert clamp_int(math.nan, 1, 5) == 1
+    assert time_us(1.5) == 1_500_000 and time_us(1e300) == UINT64[1] and time_us(-1.0) == 0
+    assert time_ns(9.3e9) == INT64[1] and time_ns(2.5) == 2_500_000_000
+    assert boot_ms(1.0019) == 1001 and boot_ms(2 ** 32 / 1000 + 0.005) == 5 and boot_ms(math.inf) == 0xFFFFFFFF
