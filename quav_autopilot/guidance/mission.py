@@ -30,6 +30,9 @@ from .time_law import septic
 
 #: Shortest motion or dead time [s] a file may ask for (one 1 kHz control period).
 MIN_DURATION = 1e-3
+#: Longest motion or hold of one item [s] (1 day): far beyond any flight on one battery, small enough that
+#: every time and sample count derived from a plan stays finite and cheap. Upload refuses anything longer.
+MAX_DURATION = 86400.0
 
 #: Tags of a :class:`LineItem`: a plain line, or one made from a waypoint, takeoff or land command.
 LINE_KINDS = ("line", "waypoint", "takeoff", "land")

@@ -417,7 +417,7 @@ class GcsLink:
         self.state: VehicleState | None = None
         if mission is None:
             # the vehicle's own mission encoding decides what it accepts (helix, line, waypoint, ...)
-            from .mission_encoding import server_validate_plan, validate_item
+            from .mission_encoding import MAX_MISSION_ITEMS, server_validate_plan, validate_item
 
             def validate_plan(mission_type: int, items) -> int:
                 if mission_type == mi.MAV_MISSION_TYPE_FENCE:
@@ -428,7 +428,7 @@ class GcsLink:
                     return mi.MAV_MISSION_ACCEPTED
                 return server_validate_plan(mission_type, items)
             mission = MissionServer(sysid, compid, mav=self._mav, validate=validate_item,
-                                    validate_plan=validate_plan)
+                                    validate_plan=validate_plan, capacity=MAX_MISSION_ITEMS)
         mission.on_plan_replaced = self._on_plan_replaced
         mission.on_set_current = self._on_mission_set_current
         mission.current_seq = lambda: self.sup.current_seq

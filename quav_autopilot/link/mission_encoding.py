@@ -47,6 +47,9 @@ MAV_CMD_NAV_LAND (21)      MISSION (2),     T = max(1 s, 2.1875 |dz| / descent_s
 =========================  ===============  ===================================================
 
 Ignored fields may hold anything but infinity. ``current`` and ``autocontinue`` must be 0 or 1.
+Bounds: every duration, hold and hold time is at most MAX_DURATION (1 day), and so is the motion a
+waypoint, takeoff or land line takes (checked when the mission is built at its start, with the real
+home); |z| is at most MAX_COORD_M (1e5 m); a plan holds at most MAX_MISSION_ITEMS (500) items.
 Anything else is refused by :func:`validate_item` (the MissionServer ``validate`` callback):
 unknown command -> MAV_MISSION_UNSUPPORTED, frame not in the table -> MAV_MISSION_UNSUPPORTED_FRAME,
 a bad value -> MAV_MISSION_INVALID_PARAM1..4 / INVALID_PARAM5_X / 6_Y / 7 (z).
@@ -70,8 +73,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from quav_autopilot.guidance.mission import (MIN_DURATION, HelixItem, HoldItem, Item, LineItem,
-                                             Mission)
+from quav_autopilot.guidance.mission import (MAX_DURATION, MIN_DURATION, HelixItem, HoldItem, Item,
+                                             LineItem, Mission)
 from quav_autopilot.guidance.primitives import AXES, Helix, Vec3, unit_vector
 from quav_autopilot.guidance.time_law import S_DOT_PEAK
 
@@ -91,6 +94,12 @@ POSITION_SCALE = 1e4   # local x/y: metres x 1e4 (0.1 mm)
 ANGLE_SCALE = 1e6      # helix y: micro-radians
 DEG_E7 = 1e7
 EARTH_RADIUS = 6371000.0  # m, as PX4's map projection
+
+#: Largest |z| [m] of an item (down, altitude, helix advance): as the state sources' plausibility limit.
+MAX_COORD_M = 1e5
+
+#: Most items in one plan (MISSION, FENCE or RALLY): the MissionServer's capacity, and check_plan's.
+MAX_MISSION_ITEMS = 500
 
 #: Shortest motion of a waypoint, takeoff or land line [s].
 MIN_COMMAND_DURATION = 1.0
@@ -174,8 +183,8 @@ def _bad(item: MissionItem, fld: str, text: str) -> ItemProblem:
 
 def _need_time(item, fld, minimum, what):
     v = getattr(item, fld)
-    if not (math.isfinite(v) and v >= minimum):
-        return _bad(item, fld, f"{what} must be >= {minimum:g} s and finite, got {v!r}")
+    if not (minimum <= v <= MAX_DURATION):          # NaN fails too
+        return _bad(item, fld, f"{what} must be >= {minimum:g} s and <= {MAX_DURATION:g} s, got {v!r}")
     return None
 
 
@@ -190,6 +199,13 @@ def _need_finite(item, fld, what):
     v = getattr(item, fld)
     if not math.isfinite(v):
         return _bad(item, fld, f"{what} must be finite, got {v!r}")
+    return None
+
+
+def _need_coord(item, fld, what):
+    v = getattr(item, fld)
+    if not abs(v) <= MAX_COORD_M:                   # NaN fails too
+        return _bad(item, fld, f"{what} must be finite and within +-{MAX_COORD_M:g} m, got {v!r}")
     return None
 
 
@@ -217,7 +233,7 @@ def _check_helix(item):
             or (None if item.x in AXIS_CODES else
                 _bad(item, "x", f"axis code must be 1 (x), 2 (y) or 3 (z), got {item.x!r}"))
             or _need_int32(item, "y")
-            or _need_finite(item, "z", "advance [m]"))
+            or _need_coord(item, "z", "advance [m]"))
 
 
 def _check_line(item):
@@ -227,7 +243,7 @@ def _check_line(item):
             or (None if item.param4 in (LINE_ABSOLUTE, LINE_RELATIVE) else
                 _bad(item, "param4", f"must be 0 (absolute) or 1 (relative), got {item.param4!r}"))
             or _need_int32(item, "x") or _need_int32(item, "y")
-            or _need_finite(item, "z", "down [m]"))
+            or _need_coord(item, "z", "down [m]"))
 
 
 def _check_hold(item):
@@ -250,13 +266,13 @@ def _check_waypoint(item):
             or _ignored(item, ("param2", "param3"))
             or _need_yaw(item, "param4", "deg")
             or _check_latlon(item)
-            or _need_finite(item, "z", "altitude / down [m]"))
+            or _need_coord(item, "z", "altitude / down [m]"))
 
 
 def _check_takeoff(item):
     problem = (_ignored(item, ("param1", "param2", "param3"))
                or _need_yaw(item, "param4", "deg")
-               or _need_finite(item, "z", "altitude [m]"))
+               or _need_coord(item, "z", "altitude [m]"))
     if problem:
         return problem
     local = item.frame == mi.MAV_FRAME_LOCAL_NED
@@ -327,6 +343,8 @@ def check_plan(items: Sequence[MissionItem]) -> tuple[int, str] | None:
     the real one). Continuity is by construction (each item starts where the last one ended);
     an empty plan is fine.
     """
+    if len(items) > MAX_MISSION_ITEMS:
+        return mi.MAV_MISSION_NO_SPACE, f"{len(items)} items: at most {MAX_MISSION_ITEMS} in one plan"
     for i, item in enumerate(items):
         problem = check_item(item)
         if problem is not None:
@@ -341,7 +359,7 @@ def check_plan(items: Sequence[MissionItem]) -> tuple[int, str] | None:
         return mi.MAV_MISSION_INVALID, (f"{describe(items[i], i)}: comes after the land at "
                                         f"item {lands[0]} and would never fly")
     try:
-        mission_from_items(items, (0.0, 0.0, 0.0), 0.0, home=(0.0, 0.0))
+        mission_from_items(items, (0.0, 0.0, 0.0), 0.0, home=(0.0, 0.0), check_times=False)
     except (MissionItemError, ValueError) as exc:
         return getattr(exc, "result", mi.MAV_MISSION_ERROR), str(exc)
     return None
@@ -431,12 +449,14 @@ def _check_speed(value: float, name: str) -> float:
 def mission_from_items(items: Sequence[MissionItem], start: Vec3, start_yaw: float = 0.0,
                        home=None, *, cruise_speed: float = DEFAULT_CRUISE_SPEED,
                        climb_speed: float = DEFAULT_CLIMB_SPEED,
-                       descent_speed: float = DEFAULT_DESCENT_SPEED, name: str = "") -> Mission:
+                       descent_speed: float = DEFAULT_DESCENT_SPEED, name: str = "",
+                       check_times: bool = True) -> Mission:
     """The Mission flown from ``start`` [m NED] and ``start_yaw`` [rad] (where the vehicle is when
     the mission starts) by the wire items, one guidance item per wire item.
 
     home: (lat, lon[, alt]) [deg] origin of local NED, needed only by global-frame items.
-    Speeds [m/s] set the durations of waypoint, takeoff and land lines (see the module table).
+    Speeds [m/s] set the durations of waypoint, takeoff and land lines (see the module table); one
+    longer than MAX_DURATION is refused (check_times; check_plan, with a dummy home, leaves it to the start).
     Raises MissionItemError (with ``.result``) naming the item for anything we cannot fly.
     """
     cruise = _check_speed(cruise_speed, "cruise_speed")
@@ -495,6 +515,11 @@ def mission_from_items(items: Sequence[MissionItem], start: Vec3, start_yaw: flo
             end = (p[0], p[1], 0.0)
             new_yaw = _heading(yaw, it.param4)
             g = LineItem(_motion_time(abs(p[2]), descent), to=end, yaw=new_yaw, kind="land")
+        if check_times and isinstance(g, LineItem) and g.duration > MAX_DURATION:   # time from length
+            raise MissionItemError(mi.MAV_MISSION_INVALID_PARAM7 if cmd != mi.MAV_CMD_NAV_WAYPOINT else
+                                   mi.MAV_MISSION_INVALID_PARAM5_X,
+                                   f"{describe(it, i)}: its motion would take {g.duration:.3g} s "
+                                   f"(at most {MAX_DURATION:g} s): the target is too far")
         out.append(g)
         p = end
         if new_yaw is not None:

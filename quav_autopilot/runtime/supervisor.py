@@ -166,14 +166,12 @@ class Supervisor:
         c = self.cfg
         return self.fence.breach(p, c.home, c.fence_max_hor, c.fence_max_ver) if self.fence_active else None
 
-    def _path_violation(self, plan, seqs: list[int], step_s: float = 0.25) -> str | None:
-        """Where a plan's reference would leave the fence (sampled every step_s), or None. A plan that
-        starts outside (the vehicle is in breach) may fly back in; it must not leave again."""
-        n = max(1, int(math.ceil(plan.duration / step_s)))
+    def _path_violation(self, plan, seqs: list[int]) -> str | None:
+        """Where a plan's reference would leave the fence (sampled with path_samples: every 0.25 s, at
+        most 4001 samples, so a check of any plan is bounded), or None. A plan that starts outside (the
+        vehicle is in breach) may fly back in; it must not leave again."""
         inside = False
-        for k in range(n + 1):
-            tau = min(k * step_s, plan.duration)
-            ref = plan.sample(tau)
+        for tau, ref in path_samples(plan):
             why = self._fence_violation(ref.p)
             if why is None:
                 inside = True

@@ -250,3 +250,105 @@ def test_a_huge_message_interval_is_reported_clamped_to_the_int32_field():
     rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, 33, 1e12)          # accepted (finite, positive)
     (iv,) = [m for m in rig.command(MAV_CMD_GET_MESSAGE_INTERVAL, 33) if m.get_type() == "MESSAGE_INTERVAL"]
     assert iv.interval_us == 2 ** 31 - 1
+
+
+# ---------------------------------------------------------------------------------------- mission bounds
+
+from gcs_tools.mission_client import MissionClient  # noqa: E402
+from quav_autopilot.guidance import LineItem, Mission  # noqa: E402
+from quav_autopilot.guidance import mission as guidance_mission  # noqa: E402
+from quav_autopilot.guidance.geofence import Geofence, Zone  # noqa: E402
+from quav_autopilot.link import mission_items as mi  # noqa: E402
+from quav_autopilot.link.mission_encoding import check_plan, mission_from_items  # noqa: E402
+from quav_autopilot.link.mission_items import MissionItem  # noqa: E402
+from quav_autopilot.runtime.supervisor import Result  # noqa: E402
+
+MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START = 400, 300
+HUGE = 3.4e38                                   # float32's largest: what a GCS can put in param1
+
+
+@pytest.fixture
+def bounded_sampling(monkeypatch):
+    """A plan check that samples the reference without bound used to hang the vehicle (ceil(3.4e38 /
+    0.25) samples): here the 100 001st sample of any Mission fails the test instead."""
+    calls = [0]
+    real = guidance_mission.Mission.sample
+
+    def counted(self, t):
+        calls[0] += 1
+        assert calls[0] <= 100_000, "unbounded sampling of a plan"
+        return real(self, t)
+    monkeypatch.setattr(guidance_mission.Mission, "sample", counted)
+    return calls
+
+
+def fenced_armed_rig() -> GcsRig:
+    rig = GcsRig()
+    home = rig.link.cfg.home_lla[:2]
+    rig.sup.build_mission = lambda items, start, yaw: mission_from_items(items, start, yaw, home)
+    rig.sup.set_fence(Geofence((Zone(True, center=(0.0, 0.0), radius=50.0),)))
+    s = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    rig.sup.observe(s)
+    rig.link.update_state(s)
+    assert [m.result for m in rig.command(MAV_CMD_COMPONENT_ARM_DISARM, 1) if m.get_type() == "COMMAND_ACK"] == [0]
+    return rig
+
+
+def upload(rig: GcsRig, items) -> MissionClient:
+    client = MissionClient(*GCS)
+    out = client.start_upload(items, (1, 1), rig.now)
+    while out:
+        replies = []
+        for m in out:
+            replies += rig.send(m)
+        out = [r for m in replies for r in client.handle(m, rig.now)]
+    assert client.done
+    return client
+
+
+LINE, HOLD, WAYPOINT = 31011, mi.MAV_CMD_NAV_LOITER_TIME, mi.MAV_CMD_NAV_WAYPOINT
+ENDLESS = [
+    MissionItem(0, mi.MAV_FRAME_LOCAL_NED, LINE, param1=HUGE, x=10000, y=0, z=-2.0),         # a line of 3.4e38 s
+    MissionItem(0, mi.MAV_FRAME_LOCAL_NED, LINE, param1=2.0, param2=HUGE, x=10000, y=0, z=-2.0),   # its hold
+    MissionItem(0, mi.MAV_FRAME_MISSION, HOLD, param1=HUGE),                                # a hold
+    MissionItem(0, mi.MAV_FRAME_LOCAL_NED, WAYPOINT, param1=HUGE, x=10000, y=0, z=-2.0),     # a waypoint's hold
+    MissionItem(0, mi.MAV_FRAME_LOCAL_NED, WAYPOINT, x=10000, y=0, z=-HUGE),                  # 3.4e38 m away
+]
+
+
+@pytest.mark.parametrize("item", ENDLESS, ids=["line", "line-hold", "hold", "waypoint-hold", "waypoint-far"])
+def test_a_mission_item_of_absurd_duration_is_refused_at_upload_and_cannot_hang_the_start(item, bounded_sampling):
+    rig = fenced_armed_rig()
+    client = upload(rig, [item])
+    assert not client.ok, "accepted"
+    assert rig.link.mission.plan() == ()
+    out = rig.command(MAV_CMD_MISSION_START, 0, 0)              # nothing to fly: refused, at once
+    assert [m.result for m in out if m.get_type() == "COMMAND_ACK"] == [2]
+
+
+def test_the_fence_path_check_is_bounded_whatever_the_plan_duration(bounded_sampling):
+    """The supervisor's own check, with a plan that bypassed upload validation (a builder of its own)."""
+    sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: Mission(tuple(start), [LineItem(HUGE, to=(1.0, 0.0, -2.0))], yaw))
+    sup.set_fence(Geofence((Zone(True, center=(0.0, 0.0), radius=50.0),)))
+    s = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    sup.observe(s)
+    assert sup.arm(0.0, s)[0] == Result.ACCEPTED
+    sup.set_plan([MissionItem(0, mi.MAV_FRAME_MISSION, HOLD, param1=1.0)])
+    sup.start_mission(0.0, s, 0)                                # refused or flown: either way, it returns
+    assert bounded_sampling[0] <= 2 * 4001 + 10
+
+
+def test_plans_longer_than_the_item_cap_are_refused():
+    from quav_autopilot.link.mission_encoding import MAX_MISSION_ITEMS
+    hold = lambda seq: MissionItem(seq, mi.MAV_FRAME_MISSION, HOLD, param1=1.0)  # noqa: E731
+    assert check_plan([hold(i) for i in range(MAX_MISSION_ITEMS)]) is None
+    result, why = check_plan([hold(i) for i in range(MAX_MISSION_ITEMS + 1)])
+    assert result == mi.MAV_MISSION_NO_SPACE and str(MAX_MISSION_ITEMS) in why
+
+
+def test_a_waypoint_whose_motion_would_outlast_the_duration_cap_is_refused_when_built():
+    from quav_autopilot.link.mission_items import MissionItemError
+    far = MissionItem(0, mi.MAV_FRAME_LOCAL_NED, WAYPOINT, x=0, y=0, z=-99_999.0)    # 1e5 m up at 1 m/s
+    with pytest.raises(MissionItemError, match="too far"):
+        mission_from_items([far], (0.0, 0.0, -2.0), 0.0)
+    assert check_plan([far]) is None          # upload checks it with a dummy home: left to the start
