@@ -82,6 +82,8 @@ class Autopilot:
         self.time_jumps = 0             # lockstep HIL samples too far ahead in time (dropped; runtime/clock.py)
         self.wrong_sysid = 0            # HIL frames from another system (dropped)
         self.control_errors = 0
+        self.loop_errors: dict[str, int] = {}     # exceptions the run loops caught, by where (runner.py)
+        self.last_loop_error: str | None = None
         self.plant_heartbeats = 0
         self.stats: TrackingStats | None = None
         self._mission_t0: float | None = None
@@ -414,6 +416,21 @@ class Autopilot:
         """Start from a parameter file (all or nothing; ParamFileError names file and line)."""
         return self.param_service.load_file(path, self.clock.now)
 
+    LOGGED_LOOP_ERRORS = 10         # of each kind: logged as events; the rest only counted
+
+    def loop_error(self, where: str, exc: BaseException, t: float) -> None:
+        """The run loop caught `exc` out of `where` (on_hil, gcs_handle, gcs_tick, gcs_encode): count it,
+        log the first few of each kind as an /autopilot/events "loop_error" record."""
+        n = self.loop_errors.get(where, 0) + 1
+        self.loop_errors[where] = n
+        self.last_loop_error = f"{where}: {exc!r}"
+        if self.log is not None and n <= self.LOGGED_LOOP_ERRORS:
+            try:
+                self.log.event("/autopilot/events", t, {"kind": "loop_error", "where": where, "error": repr(exc),
+                                                        "count": n})
+            except Exception:       # the log must not turn one bad message into a dead loop either
+                pass
+
     def stats_dict(self) -> dict:
         return {
             "sensor_samples": self.sensor_samples,
@@ -424,6 +441,8 @@ class Autopilot:
             "clock_rebases": self.clock.rebases,
             "wrong_sysid": self.wrong_sysid,
             "control_errors": self.control_errors,
+            "loop_errors": dict(self.loop_errors),
+            "last_loop_error": self.last_loop_error,
             "state_source": self.source_stats.as_dict(),
             "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),
             "control_runs": self.control_group.runs,

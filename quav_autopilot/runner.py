@@ -12,6 +12,12 @@ from .gcs_endpoint import GcsEndpoint
 EXIT_OK, EXIT_SILENT = RunOutcome.STOPPED.code, RunOutcome.TIMEOUT.code   # stopped by a signal; plant silent
 GCS_PERIOD_US = 4000     # the GCS side (incoming commands, telemetry streams) is served at 250 Hz
 
+# The loops never die on one message: an exception out of on_hil, the GCS side's handle/tick or an encode
+# is counted (Autopilot.loop_errors, by where), logged as an /autopilot/events "loop_error" record (the
+# first few of each) and the loop goes on. In lockstep a sample whose on_hil raised after the clock took
+# it is still answered, with the last command (what the vehicle does for any sample without a usable
+# state): the plant waits for that reply, so the failsafe is to keep the loop alive, not to go silent.
+
 
 class Stop:
     """Set by SIGTERM/SIGINT; the loops finish the step in hand and return."""
@@ -30,10 +36,38 @@ class Stop:
 def _service_gcs(ap: Autopilot, ep: GcsEndpoint, now: float) -> None:
     gcs = ap.gcs
     for m in ep.poll():
-        for out in gcs.handle(m, now):
-            ep.send(gcs.encode(out))
-    for out in gcs.tick(now):
-        ep.send(gcs.encode(out))
+        try:
+            answers = gcs.handle(m, now)
+        except Exception as exc:    # GcsLink catches its handlers' errors; this is the net below it
+            ap.loop_error("gcs_handle", exc, now)
+            continue
+        _send_all(ap, ep, answers, now)
+    try:
+        out = gcs.tick(now)
+    except Exception as exc:
+        ap.loop_error("gcs_tick", exc, now)
+        return
+    _send_all(ap, ep, out, now)
+
+
+def _send_all(ap: Autopilot, ep: GcsEndpoint, msgs, now: float) -> None:
+    encode = ap.gcs.encode
+    for out in msgs:
+        try:
+            data = encode(out)
+        except Exception as exc:    # one message that cannot be packed: the others still go
+            ap.loop_error("gcs_encode", exc, now)
+            continue
+        ep.send(data)
+
+
+def _on_hil_guarded(ap: Autopilot, data: bytes, now_us: int | None = None):
+    """ap.on_hil, never raising: (reply or None, whether it raised)."""
+    try:
+        return ap.on_hil(data, now_us), False
+    except Exception as exc:
+        ap.loop_error("on_hil", exc, ap.clock.now if now_us is None else now_us * 1e-6)
+        return None, True
 
 
 def run_lockstep(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: float, log=print) -> int:
@@ -54,7 +88,13 @@ def run_lockstep(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
             _service_gcs(ap, ep, ap.clock.now)
             continue
         last_data = time.monotonic()
-        reply = ap.on_hil(data)
+        before_us = clock.now_us
+        try:
+            reply = ap.on_hil(data)
+        except Exception as exc:
+            ap.loop_error("on_hil", exc, clock.now)
+            # the clock took the sample: answer it with the last command, or the plant waits for good
+            reply = ap.actuator_message(clock.now_us) if clock.now_us != before_us else None
         if reply is not None:
             hil.send(reply)
         now = clock.now
@@ -90,8 +130,7 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
         now_us = clock.now_us
         if data is not None:
             last_data = time.monotonic()
-            ap.on_hil(data, now_us)
-            if not ap.new_state:
+            if _on_hil_guarded(ap, data, now_us)[1] or not ap.new_state:
                 continue
             state_t, state_us = ap.state.t, now_us
         elif time.monotonic() - last_data > silence_s:

@@ -352,3 +352,93 @@ def test_a_waypoint_whose_motion_would_outlast_the_duration_cap_is_refused_when_
     with pytest.raises(MissionItemError, match="too far"):
         mission_from_items([far], (0.0, 0.0, -2.0), 0.0)
     assert check_plan([far]) is None          # upload checks it with a dummy home: left to the start
+
+
+# ---------------------------------------------------------------------------------------- the run loops
+
+from quav_autopilot.link.gcs import GcsConfig  # noqa: E402
+from quav_autopilot.runner import Stop, run_lockstep  # noqa: E402
+
+
+class ScriptedHil:
+    """The HIL link of run_lockstep: the held plant's samples, `n` of them, then a stop (bounded)."""
+
+    def __init__(self, rig: HilRig, stop: Stop, n: int):
+        self.rig, self.stop, self.n = rig, stop, n
+        self.replies = 0
+        self.pending = None
+
+    def recv(self, timeout_s):
+        if self.pending is None:
+            if self.n == 0:
+                self.stop.requested = True
+                return None
+            self.n -= 1
+            self.pending = self.rig.sample()
+        return self.pending
+
+    def send(self, data):
+        if self.pending is not None and self.rig.ap.sensor_samples and data[7] == 93:     # an actuator reply
+            self.replies += 1
+            self.pending = None
+            self.rig.plant.step((0.0, 0.0, 0.0, 0.0))
+
+
+class ScriptedEndpoint:
+    def __init__(self, inbox):
+        self.inbox, self.sent = list(inbox), []
+
+    def poll(self):
+        out, self.inbox = self.inbox, []
+        return out
+
+    def send(self, data):
+        self.sent.append(data)
+
+
+class Events:
+    def __init__(self):
+        self.records = []
+
+    def event(self, topic, t, rec):
+        self.records.append((topic, t, rec))
+
+
+def test_the_lockstep_loop_survives_an_exception_in_on_hil_handle_tick_and_encode():
+    rig = HilRig("odometry")
+    ap = rig.ap
+    ap.attach_gcs(GcsLink(ap.supervisor, sysid=ap.cfg.sysid, compid=ap.cfg.compid,
+                          config=GcsConfig(home_lla=tuple(ap.cfg.home_lla)), params=ap.param_service))
+    ap.log = Events()
+    stop = Stop()
+    hil = ScriptedHil(rig, stop, 200)
+    g = mavlink.MAVLink(None, *GCS)
+    hb = mavlink.MAVLink(None).parse_buffer(g.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(g))
+    ep = ScriptedEndpoint(hb * 3)
+    real_on_hil, real_handle, real_encode, real_tick = ap.on_hil, ap.gcs.handle, ap.gcs.encode, ap.gcs.tick
+    calls = {"on_hil": 0, "handle": 0, "encode": 0, "tick": 0}
+
+    def on_hil(data, now_us=None):
+        calls["on_hil"] += 1
+        reply = real_on_hil(data, now_us)
+        if calls["on_hil"] == 50:                      # after the clock took the sample
+            raise RuntimeError("on_hil")
+        return reply
+
+    def flaky(name, real, n):
+        def f(*a, **kw):
+            calls[name] += 1
+            if calls[name] == n:
+                raise RuntimeError(name)
+            return real(*a, **kw)
+        return f
+    ap.on_hil = on_hil
+    ap.gcs.handle = flaky("handle", real_handle, 2)
+    ap.gcs.encode = flaky("encode", real_encode, 3)
+    ap.gcs.tick = flaky("tick", real_tick, 4)
+    assert run_lockstep(ap, hil, ep, stop, silence_s=1e9, log=lambda m: None) == 0
+    assert hil.replies == 200                        # every sample answered, the one that raised too
+    assert ap.loop_errors == {"on_hil": 1, "gcs_handle": 1, "gcs_encode": 1, "gcs_tick": 1}
+    kinds = [r["where"] for _, _, r in ap.log.records if r.get("kind") == "loop_error"]
+    assert sorted(kinds) == ["gcs_encode", "gcs_handle", "gcs_tick", "on_hil"]
+    assert ap.stats_dict()["loop_errors"]["on_hil"] == 1 and len(ep.sent) > 10
