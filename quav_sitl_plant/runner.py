@@ -36,6 +36,11 @@ The first trip ends the run with that outcome's exit code, a /plant/events "outc
 ``outcome`` in the STATS line and ``plant.stats``. The position error needs the autopilot's reference
 and is judged by the orchestrator from the logs (gcs_tools/sitl.py).
 
+Untrusted input: an exception out of the HIL link's ``feed`` for one datagram is caught, counted
+(``feed_errors``, ``last_feed_error`` in the STATS line and ``plant.stats``), the first few logged as
+/plant/events "feed_error", and the loop goes on as if the datagram had not come (the previous command
+is kept).
+
 Hot path per lockstep step: parse the reply, step the plant, build and send the next datagram
 (one sendto), and only then log (while the autopilot computes). Measured per step and reported
 as ``step_us`` (work between the reply's arrival and the sample's send, pacing excluded) and
@@ -236,8 +241,23 @@ class Runner:
         self._timing_late = 0.0
         self._timing_next_us = 1_000_000
         self._timing_ch = None
+        self.feed_errors = 0
+        self.last_feed_error: str | None = None
 
     # ------------------------------------------------------------------ helpers
+
+    _LOGGED_FEED_ERRORS = 10
+
+    def _feed(self, raw: bytes, source, awaiting_us: int | None) -> bool:
+        """hil.feed, never raising: a datagram whose handling raised is counted, logged and dropped."""
+        try:
+            return self.hil.feed(raw, source, awaiting_us)
+        except Exception as exc:
+            self.feed_errors += 1
+            self.last_feed_error = repr(exc)
+            if self.feed_errors <= self._LOGGED_FEED_ERRORS:
+                self._event("feed_error", error=repr(exc), count=self.feed_errors)
+            return False
 
     def _say(self, text: str) -> None:
         print(f"quav-plant: {text}", file=self.err, flush=True)
@@ -365,7 +385,7 @@ class Runner:
             raw = link.recv(min(0.01, cfg.resend_s))
             if raw is not None:
                 peer_before = hil.peer
-                got = hil.feed(raw, link.source, 0)
+                got = self._feed(raw, link.source, 0)
                 if hil.valid_messages != heard:
                     heard = hil.valid_messages
                     last_heard = pc()
@@ -407,7 +427,7 @@ class Runner:
         after_send = self._after_send
         recv = link.recv
         send = link.send
-        feed = hil.feed
+        feed = self._feed
         advance = hil.advance
         sample = hil.sample
         monitor = self.monitor
@@ -490,7 +510,7 @@ class Runner:
         timeout = cfg.timeout_s
         recv = link.recv
         send = link.send
-        feed = hil.feed
+        feed = self._feed
         after_send = self._after_send
         period_append = self.period_us.add
         hot_append = self.hot_us.add
@@ -583,6 +603,7 @@ class Runner:
             or plant.held else round(plant.release_time, 6),
             "received": counts["received"], "dropped": counts["dropped"], "notes": counts["notes"],
             "sample0_resent": self.resent,
+            "feed_errors": self.feed_errors, "last_feed_error": self.last_feed_error,
             "link": self.link.stats.as_dict(),
             "step_us": self.hot_us.summary(), "send_us": self.send_us.summary(),
             "log_us": self.log_us.summary(),
@@ -614,7 +635,7 @@ class Runner:
                     "status": stats["status"], "exit_code": stats["exit_code"], "outcome": stats["outcome"],
                     "steps": stats["steps"],
                     "sim_s": stats["sim_s"], "release_s": stats["release_s"], "replies": c.replies,
-                    "applied": c.applied, "bad_controls": c.bad_controls})
+                    "applied": c.applied, "bad_controls": c.bad_controls, "feed_errors": self.feed_errors})
                 self.log.close()
         finally:
             self.link.close()

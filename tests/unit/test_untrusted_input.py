@@ -442,3 +442,54 @@ def test_the_lockstep_loop_survives_an_exception_in_on_hil_handle_tick_and_encod
     kinds = [r["where"] for _, _, r in ap.log.records if r.get("kind") == "loop_error"]
     assert sorted(kinds) == ["gcs_encode", "gcs_handle", "gcs_tick", "on_hil"]
     assert ap.stats_dict()["loop_errors"]["on_hil"] == 1 and len(ep.sent) > 10
+
+
+class ScriptedPlantLink:
+    """The plant's link (quav_sitl_plant/link.py interface) with an autopilot that answers every sample."""
+
+    kind, stream, describe, source = "scripted", False, "scripted", ("127.0.0.1", 1)
+
+    def __init__(self, runner):
+        from quav_wire.transport import LinkStats
+        self.runner, self.stats = runner, LinkStats()
+        self.enc = Encoder(1, 1)
+        self.owed = None
+
+    def send(self, data, peer):
+        self.owed = self.runner.hil.time_us
+        return True
+
+    def recv(self, timeout_s):
+        if self.owed is None:
+            return self.enc.heartbeat(2, 12, 0, 0, 3)
+        # the reply to the latest sample, again until the plant moves on (a reply it dropped is not lost)
+        return self.enc.hil_actuator_controls(self.owed, (0.0,) * 16, 0, 1)
+
+    def close(self):
+        pass
+
+
+def test_the_plant_loop_survives_an_exception_in_feed():
+    from quav_sitl_plant.runner import RunConfig, Runner
+    from quav_sitl_plant.scenario import load_scenario
+    from quav_sitl_plant.sensors import load_sensor_config
+    from quav_wire.transport import free_port
+
+    cfg = RunConfig(scenario=load_scenario("S1"), vehicle=load_vehicle(), sensors=load_sensor_config(),
+                    port=free_port("udp"), speed=0.0, duration_s=0.1, timeout_s=30.0, out=None)
+    runner = Runner(cfg)
+    runner.link.close()
+    runner.link = ScriptedPlantLink(runner)
+    real, calls = runner.hil.feed, [0]
+
+    def feed(*a):
+        calls[0] += 1
+        if calls[0] in (10, 11, 50):
+            raise RuntimeError("feed")
+        return real(*a)
+    runner.hil.feed = feed
+    events = []
+    runner._event = lambda kind, t=None, **d: events.append(kind)
+    assert runner.run().label == "completed"                 # the 0.1 s flown: 100 steps
+    assert runner.feed_errors == 3 and events.count("feed_error") == 3
+    assert runner.stats()["feed_errors"] == 3 and runner.plant.step_count == 100
