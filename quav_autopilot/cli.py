@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller setting, e.g. estimator.feedback=true (applied over the profile)")
     p.add_argument("--params", metavar="FILE", help="start from this parameter file (NAME VALUE lines, "
                    "MAVProxy's `param save` or QGC's .params); MAV_CMD_PREFLIGHT_STORAGE reads/writes it")
-    p.add_argument("--out", help="write autopilot.mcap here")
+    p.add_argument("--out", help="the log: a file, or a directory to write autopilot.mcap in (as quav-sitl run "
+                   "--out takes)")
     p.add_argument("--log-rate", type=float, help="Hz of the control channels in the log (default 1000)")
     p.add_argument("--silence-timeout", type=float, help="wall seconds without HIL data before giving up")
     p.add_argument("--cprofile", metavar="FILE", help="write a cProfile of the run here (development)")
@@ -134,8 +135,13 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
 
     log = None
     if out:
-        from quav_telemetry import LogWriter
-        log = LogWriter(out)
+        from quav_telemetry import LogWriter, log_path
+        path = log_path(out, "autopilot.mcap")
+        try:
+            log = LogWriter(path)
+        except OSError as exc:
+            print(f"quav-autopilot: error: cannot write the log {path}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
         log.metadata("run", {"process": "autopilot", "sysid": cfg.sysid, "transport": cfg.transport,
                              "lockstep": cfg.lockstep, "state_source": cfg.state_source,
                              "instance": cfg.instance, "command_line": command_line})

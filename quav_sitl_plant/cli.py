@@ -95,7 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--timeout", type=_positive_float("--timeout"), default=10.0,
                    help="stop (exit 3) if the autopilot is silent this many wall seconds (default 10)")
     g = p.add_argument_group("log")
-    g.add_argument("--out", default="plant.mcap", help="MCAP log file (default plant.mcap; 'none': no log)")
+    g.add_argument("--out", default="plant.mcap",
+                   help="MCAP log file, or a directory to write plant.mcap in (default plant.mcap; 'none': no log)")
     g.add_argument("--log-rate", type=_positive_float("--log-rate"), default=1000.0,
                    help="truth logging rate [Hz] (default 1000)")
     return p
@@ -133,7 +134,8 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
             raise ValueError("--zenoh-endpoint needs --transport zenoh")
     if args.port is not None and args.transport == "zenoh":
         raise ValueError("--port is for udp/tcp; use --zenoh-endpoint with --transport zenoh")
-    out = None if args.out.strip().lower() in ("", "none") else args.out
+    from quav_telemetry import log_path
+    out = None if args.out.strip().lower() in ("", "none") else log_path(args.out, "plant.mcap")
     return RunConfig(scenario=scenario, vehicle=vehicle, sensors=sensors, inertia=vehicle.inertia_set,
                      instance=args.instance, transport=args.transport, port=args.port,
                      zenoh_endpoint=args.zenoh_endpoint, lockstep=args.lockstep, speed=args.speed,
@@ -158,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         runner = Runner(cfg)
     except OSError as exc:
+        if exc.filename is not None:        # the log, not the socket
+            print(f"quav-plant: error: cannot write the log {cfg.out}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
         from .link import default_port
 
         port = default_port(cfg.transport, cfg.instance) if cfg.port is None else cfg.port

@@ -80,10 +80,10 @@ messages of every complete chunk; ``read_log(path, allow_truncated=True)`` retur
 from ._spec import Field, parse_fields, json_schema
 from .reader import ChannelInfo, Log, LogReadError, TruncatedLogError, read_log
 from .writer import (DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, NED_TO_ENU_XYZW, Channel, EventChannel,
-                     LogWriter, PathChannel, PoseChannel, __version__)
+                     LogWriter, PathChannel, PoseChannel, __version__, log_path)
 
 __all__ = [
-    "LogWriter", "Channel", "EventChannel", "PoseChannel", "PathChannel",
+    "LogWriter", "log_path", "Channel", "EventChannel", "PoseChannel", "PathChannel",
     "read_log", "Log", "ChannelInfo", "LogReadError", "TruncatedLogError",
     "Field", "parse_fields", "json_schema",
     "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION", "NED_TO_ENU_XYZW", "__version__",

@@ -231,6 +231,15 @@ class PathChannel(EventChannel):
         self._emit(ns, text, bad)
 
 
+def log_path(out: str | os.PathLike, file_name: str) -> str:
+    """Where a process writes its log for ``--out out``: ``out/file_name`` when out is a directory
+    (existing, or ending in a path separator: as ``quav-sitl run --out DIR`` lays a run out), else out."""
+    s = os.fspath(out)
+    if os.path.isdir(s) or s.endswith(("/", os.sep)):
+        return os.path.join(s, file_name)
+    return s
+
+
 class LogWriter:
     """Write one MCAP log. See the ``quav_telemetry`` package docstring.
 
