@@ -17,7 +17,7 @@ from quav_wire import Encoder, FrameParser, decode
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
 from .control.config import ControllerConfig, controller_config
-from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry
+from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry, imu_usable
 from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
 from .link.mission_encoding import mission_from_items
@@ -79,8 +79,11 @@ class Autopilot:
         self.held_commands = 0          # control periods without a new state: last command kept
         self._ctrl_state_t: float | None = None   # time of the state the cascade last ran on
         self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
+        self.time_jumps = 0             # lockstep HIL samples too far ahead in time (dropped; runtime/clock.py)
         self.wrong_sysid = 0            # HIL frames from another system (dropped)
         self.control_errors = 0
+        self.loop_errors: dict[str, int] = {}     # exceptions the run loops caught, by where (runner.py)
+        self.last_loop_error: str | None = None
         self.plant_heartbeats = 0
         self.stats: TrackingStats | None = None
         self._mission_t0: float | None = None
@@ -145,7 +148,8 @@ class Autopilot:
         if now_us is not None:
             self.new_state = False
             if state_rec is not None:
-                self.new_state = self._take_state(state_rec, self.sync.local_us(state_rec.time_usec, now_us) * 1e-6)
+                local = self.sync.local_us(state_rec.time_usec, now_us)     # None: a forward jump, dropped
+                self.new_state = local is not None and self._take_state(state_rec, local * 1e-6)
             if sample_us is not None:
                 self.sensor_samples += 1
             return None
@@ -154,7 +158,7 @@ class Autopilot:
                 self._take_state(state_rec, self.clock.now)
             return None
         if not self.clock.set(sample_us):
-            self.backwards_samples += 1
+            self._time_refused(sample_us)
             return None
         self.sensor_samples += 1
         t = self.clock.now
@@ -164,6 +168,13 @@ class Autopilot:
             self._control(t)
         self._new_sample = True
         return self.actuator_message(sample_us)
+
+    def _time_refused(self, sample_us: int) -> None:
+        """Count a lockstep sample the clock refused: back in time, or too far ahead."""
+        if sample_us < self.clock.now_us:
+            self.backwards_samples += 1
+        else:
+            self.time_jumps += 1
 
     def _calibration_sample(self, hs) -> None:
         """A raw HIL_SENSOR sample for the running calibration (groups without new data left out)."""
@@ -184,19 +195,25 @@ class Autopilot:
             return None
         if now_us is None:
             if not self.clock.set(sample_us):
-                self.backwards_samples += 1
+                self._time_refused(sample_us)
                 return None
             t = self.clock.now
         else:
-            t = self.sync.local_us(sample_us, now_us) * 1e-6
+            local = self.sync.local_us(sample_us, now_us)
+            if local is None:                   # a forward jump: dropped (counted by the sync)
+                self.new_state = False
+                return None
+            t = local * 1e-6
         self.sensor_samples += 1
         if gt_rec is not None:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
             if m is not None:
                 self.inertial.absolute(m)
         (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off     # calibration offsets
-        s = self.inertial.imu(t, (imu.xacc - ax, imu.yacc - ay, imu.zacc - az),
-                              (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz))
+        f = (imu.xacc - ax, imu.yacc - ay, imu.zacc - az)
+        w = (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz)
+        # a broken IMU sample is refused (counted): the estimate keeps its state, the sample its reply
+        s = self.inertial.imu(t, f, w) if imu_usable(f, w, self.source_stats) else None
         self.new_state = False
         if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
             self.state = s
@@ -399,14 +416,33 @@ class Autopilot:
         """Start from a parameter file (all or nothing; ParamFileError names file and line)."""
         return self.param_service.load_file(path, self.clock.now)
 
+    LOGGED_LOOP_ERRORS = 10         # of each kind: logged as events; the rest only counted
+
+    def loop_error(self, where: str, exc: BaseException, t: float) -> None:
+        """The run loop caught `exc` out of `where` (on_hil, gcs_handle, gcs_tick, gcs_encode): count it,
+        log the first few of each kind as an /autopilot/events "loop_error" record."""
+        n = self.loop_errors.get(where, 0) + 1
+        self.loop_errors[where] = n
+        self.last_loop_error = f"{where}: {exc!r}"
+        if self.log is not None and n <= self.LOGGED_LOOP_ERRORS:
+            try:
+                self.log.event("/autopilot/events", t, {"kind": "loop_error", "where": where, "error": repr(exc),
+                                                        "count": n})
+            except Exception:       # the log must not turn one bad message into a dead loop either
+                pass
+
     def stats_dict(self) -> dict:
         return {
             "sensor_samples": self.sensor_samples,
             "stale_samples": self.stale_samples,
             "held_commands": self.held_commands,
             "backwards_samples": self.backwards_samples,
+            "time_jumps": self.time_jumps,
+            "clock_rebases": self.clock.rebases,
             "wrong_sysid": self.wrong_sysid,
             "control_errors": self.control_errors,
+            "loop_errors": dict(self.loop_errors),
+            "last_loop_error": self.last_loop_error,
             "state_source": self.source_stats.as_dict(),
             "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),
             "control_runs": self.control_group.runs,
@@ -415,7 +451,8 @@ class Autopilot:
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
             "clock_sync": None if self.cfg.lockstep else {
-                "resets": self.sync.resets, "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
+                "resets": self.sync.resets, "jumps": self.sync.jumps, "rebases": self.sync.rebases,
+                "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),
                 # our time minus the plant's: aligns the logs (the orchestrator's truth check)
                 "offset_s": None if self.sync.offset_us is None else round(self.sync.offset_us * 1e-6, 6),
                 "plant_lag_max_s": round(self.sync.max_lag_us * 1e-6, 6)},
