@@ -111,6 +111,18 @@ def main() -> None:
     print(f"inner law, plain floats: {pl_us:6.2f} us   numpy: {np_us:6.2f} us   numpy/plain = {np_us / pl_us:5.2f}x")
     print(f"offline S5, 150 s at 1 kHz: wall {wall:.2f} s   real-time factor {rtf:5.1f}x   (target >= 20x: "
           f"{'met' if rtf >= 20 else 'NOT met'})")
+    try:                                   # the general-use gains: shaped reference, bounds, outcome checks
+        from quav_autopilot.control.config import load_profile
+        default = load_profile("default")
+    except Exception:                      # (an older tree without that profile)
+        default = None
+    if default is not None:
+        t0 = time.perf_counter()
+        summary = fly(build_run("S5", controller_overrides=default))
+        wall_d = time.perf_counter() - t0
+        rtf_d = summary["duration_s"] / wall_d
+        print(f"offline S5, default profile: wall {wall_d:.2f} s   real-time factor {rtf_d:5.1f}x   "
+              f"(default / paper time {wall_d / wall:.2f})")
     budget = 1e6 / 1000 / 20
     print(f"per-step budget at 20x: {budget:.0f} us; control + plant + sample = {c_us + p_us + m_us:.1f} us "
           f"({(c_us + p_us + m_us) / budget:.2f} of it)")
