@@ -126,7 +126,7 @@ def _pause(pid: int, seconds: float) -> None:
 
 def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path):
     """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would, with
-    the robust gain profile (the paper's gains tolerate about one period of latency; see profiles/).
+    the default gain profile (the paper's gains tolerate about one period of latency; see profiles/).
     Every 10 s of the mission the plant, and 5 s later the autopilot, is paused for 40 ms (SIGSTOP), on top of
     whatever this machine does to them: the plant then re-bases its clock (simulated time slips) and
     the autopilot keeps its last command until a new state arrives."""
@@ -149,9 +149,11 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert plant["jitter"]["resyncs"] >= 12 and plant["jitter"]["period_us"]["max"] > 35_000
     assert ap["held_commands"] >= 12 * 20 and ap["clock_sync"]["resets"] == 0
     assert ap["clock_sync"]["plant_lag_s"] >= 12 * 0.035
-    # Measured with 40 ms pauses every 5 s (this build, one run): after the first 2 s peaks of
-    # 1e-5 m / 1.7e-4 rad; the whole-flight peaks are the lift-off transient's (6.5 mm at 0.2 s). Before
-    # the real-time fixes the same pauses gave 0.1 m / 0.48 rad, and CI once failed at 0.52 rad.
+    # Measured with 40 ms pauses every 5 s (default profile, one run): after the first 2 s peaks of
+    # 1.2 mm / 2.6e-4 rad, whole flight 7.6 mm (the truth: 13.8 mm); the robust profile gave 1e-5 m after
+    # 2 s. Before the real-time fixes the same pauses gave 0.1 m / 0.48 rad, and CI once failed at 0.52 rad.
+    print(f"[free-running S5] after-2 s peak {max(s['after_2s_peak']['pos']):.2e} m, peak {max(s['peak']['pos']):.2e} m,"
+          f" truth max {s['truth_check']['max_position_error_m']:.2e} m")
     assert max(s["after_2s_peak"]["pos"]) < 2e-3 and max(s["after_2s_peak"]["att"]) < 1e-2
     assert max(s["peak"]["pos"]) < 0.02
     assert max(s["rms"]["pos"]) < 2e-3
