@@ -285,7 +285,8 @@ def test_mavproxy_fetches_shows_and_sets_parameters(mavproxy_installed, sitl, pr
     stats = vehicle.autopilot_stats() or {}
     assert stats["params"]["sets_accepted"] >= 2 and stats["params"]["sets_refused"] >= 1, stats["params"]
     # a new vehicle starts from the saved file: both changes are in force before it flies
-    again = sitl(scenario="S1", gcs_ports=[free_port("udp")], name="again", autopilot_args=["--params", str(pfile)])
+    again = sitl(scenario="S1", gcs_ports=[free_port("udp")], name="again",
+                 autopilot_args=["--params", str(pfile), "--profile", "paper"])
     with again.connection(again.gcs_ports[0]) as v2:
         assert v2.wait_heartbeat(20.0), again.dead()
     assert again.stop() == {"autopilot": 0, "plant": 0}
