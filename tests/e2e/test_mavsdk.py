@@ -348,7 +348,12 @@ def test_mavsdk_discovers_uploads_arms_takes_off_flies_the_mission_and_lands(sit
             want_landed = [LandedState.ON_GROUND, LandedState.TAKING_OFF, LandedState.IN_AIR,
                            LandedState.LANDING, LandedState.ON_GROUND]
             assert dedup(rec.landed) == want_landed, dedup(rec.landed)
-            assert dedup(ours["landed"]) == [int(x) for x in want_landed], dedup(ours["landed"])
+            # before its first state sample the vehicle rightly says UNDEFINED (0); whether our listener
+            # hears that depends on when it starts, so the sequence is compared from the first known state
+            known = list(ours["landed"])
+            while known and known[0] == 0:
+                known.pop(0)
+            assert dedup(known) == [int(x) for x in want_landed], dedup(ours["landed"])
             sdk_modes = dedup(rec.modes)
             our_modes = dedup(ours["modes"])
             as_px4 = {Mode.HOLD: FlightMode.HOLD, Mode.TAKEOFF: FlightMode.TAKEOFF,
