@@ -24,7 +24,7 @@ from .link.mission_encoding import mission_from_items
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
-from .runtime.jitter import Jitter
+from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
 from .telemetry.battery import Battery
@@ -77,6 +77,7 @@ class Autopilot:
         self.sensor_samples = 0
         self.stale_samples = 0          # control periods without a fresh state estimate
         self.held_commands = 0          # control periods without a new state: last command kept
+        self.holds = HoldStretches()    # how long each run of held periods lasted
         self._ctrl_state_t: float | None = None   # time of the state the cascade last ran on
         self.backwards_samples = 0      # HIL samples whose time went backwards (refused)
         self.time_jumps = 0             # lockstep HIL samples too far ahead in time (dropped; runtime/clock.py)
@@ -273,11 +274,13 @@ class Autopilot:
             # and backward differences advance by a fixed period, so a repeat counts the same error
             # again and turns into a torque spike (a 40 ms plant stall threw the vehicle 0.5 rad)
             self.held_commands += 1
+            self.holds.held(t - self._ctrl_state_t)
             return
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
         self._ctrl_state_t = s.t
+        self.holds.stepped()
         try:
             self.commands = self.controller.step(s, ref)
         except NonFiniteInput:
@@ -436,6 +439,7 @@ class Autopilot:
             "sensor_samples": self.sensor_samples,
             "stale_samples": self.stale_samples,
             "held_commands": self.held_commands,
+            "holds": self.holds.as_dict(),
             "backwards_samples": self.backwards_samples,
             "time_jumps": self.time_jumps,
             "clock_rebases": self.clock.rebases,

@@ -37,3 +37,34 @@ class Jitter:
     def as_dict(self) -> dict:
         return {"samples": self.n, "mean_s": self.total / self.n if self.n else 0.0,
                 "p99_s": self.quantile(0.99), "max_s": self.worst}
+
+
+class HoldStretches:
+    """How stale the state grew while the loop kept running without a new one (each stretch of held
+    periods, its oldest age: the period's time minus the time of the state the cascade last ran on). A
+    plant stall shows as one long stretch; a paused autopilot (its periods skipped, not held) as none.
+    Counts of stretches over 10 and 30 ms, and the longest."""
+
+    __slots__ = ("over_10ms", "over_30ms", "longest_s", "_age")
+
+    def __init__(self):
+        self.over_10ms = 0
+        self.over_30ms = 0
+        self.longest_s = 0.0
+        self._age: float | None = None
+
+    def held(self, age_s: float) -> None:
+        if self._age is None or age_s > self._age:
+            self._age = age_s
+
+    def stepped(self) -> None:
+        d, self._age = self._age, None
+        if d is None:
+            return
+        self.over_10ms += d >= 0.010
+        self.over_30ms += d >= 0.030
+        if d > self.longest_s:
+            self.longest_s = d
+
+    def as_dict(self) -> dict:
+        return {"over_10ms": self.over_10ms, "over_30ms": self.over_30ms, "longest_s": round(self.longest_s, 6)}

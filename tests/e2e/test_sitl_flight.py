@@ -147,7 +147,10 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert s["sim_s"] == pytest.approx(150.0, rel=0.01)
     ap, plant = s["autopilot_stats"], s["plant_stats"]
     assert plant["jitter"]["resyncs"] >= 12 and plant["jitter"]["period_us"]["max"] > 35_000
-    assert ap["held_commands"] >= 12 * 20 and ap["clock_sync"]["resets"] == 0
+    # each plant pause: the autopilot ran on, keeping its last command, until the state it held was at least
+    # 30 ms old (40 ms, less up to 1.5 periods before it noticed and a sample in flight at the stop). Host
+    # stalls of its own may add stretches; the count of held periods varies with them, so is not a bound.
+    assert ap["holds"]["over_30ms"] >= 12 and ap["clock_sync"]["resets"] == 0
     assert ap["clock_sync"]["plant_lag_s"] >= 12 * 0.035
     # Measured with 40 ms pauses every 5 s (default profile, one run): after the first 2 s peaks of
     # 1.2 mm / 2.6e-4 rad, whole flight 7.6 mm (the truth: 13.8 mm); the robust profile gave 1e-5 m after

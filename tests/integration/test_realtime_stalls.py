@@ -146,7 +146,7 @@ def test_the_clean_real_time_flight_tracks_the_helix(clean):
     s = ap.mission_summary()
     assert s["duration_s"] == pytest.approx(21.0, abs=0.01)
     assert max(s["after_2s_peak"]["pos"]) < 1e-3 and max(s["after_2s_peak"]["att"]) < 1e-3
-    assert ap.held_commands == 0 and world.slipped_us == 0
+    assert ap.held_commands == 0 and world.slipped_us == 0 and ap.holds.as_dict()["longest_s"] == 0.0
 
 
 def test_stalls_of_either_process_leave_the_flight_on_its_path(clean):
@@ -162,6 +162,10 @@ def test_stalls_of_either_process_leave_the_flight_on_its_path(clean):
     assert world.slipped_us == 400_000 and not world.stalls
     # each plant pause: ~27 control periods ticked without a new state, the last command kept
     assert ap.held_commands >= 10 * 25
+    # ...in ten stretches, one per plant pause, each ending when the state was 40 ms (+ latency) old;
+    # the autopilot's own pauses hold nothing (their periods are skipped, and the queue is fresh)
+    h = ap.holds
+    assert h.over_10ms == h.over_30ms == 10 and 0.040 <= h.longest_s <= 0.042
     assert ap.sync.resets == 0 and ap.sync.lag_us == pytest.approx(400_000, abs=2_000)   # less 50 ppm drift
     # the mission took its own 21 s of the plant's time, not 21.4 s of the host's
     assert s["duration_s"] == pytest.approx(21.0, abs=0.01)
