@@ -13,6 +13,11 @@ scenario calls for (applied by whoever starts the autopilot, as parameter overri
     "estimator.feedback" = true
     [outcome]                        # optional: thresholds of the run-outcome monitor (quav_config.outcomes)
     position_error_m = 1.0
+    [[faults]]                       # optional, any number: the fault timeline (faults/catalogue.py)
+    kind = "rotor_loss"
+    target = "rotor1"
+    onset_s = 60.0                   # from the release
+    params = { loss = 0.25 }
 """
 from __future__ import annotations
 
@@ -24,7 +29,10 @@ from typing import Any, Mapping
 from quav_config import ConfigError, Field, load_toml, parse
 from quav_config.outcomes import OUTCOME_SCHEMA, OutcomeLimits
 
+from .faults import Fault, parse_fault
 from .wrench import NO_WRENCH, WRENCH_SCHEMA, ExternalWrench
+
+MAX_TIMELINE = 64
 
 SCHEMA = {
     "name": Field("str"),
@@ -49,18 +57,33 @@ class Scenario:
     autopilot: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
     outcome: OutcomeLimits = field(default_factory=OutcomeLimits)
+    faults: tuple[Fault, ...] = ()
 
     def vehicle_overrides(self) -> dict:
         return {} if self.mass is None else {"mass": self.mass}
 
 
+def _timeline(entries: Any, source: str) -> tuple[Fault, ...]:
+    if not isinstance(entries, list):
+        raise ConfigError(source, "faults", "expected an array of tables ([[faults]])")
+    if len(entries) > MAX_TIMELINE:
+        raise ConfigError(source, "faults", f"{len(entries)} faults; at most {MAX_TIMELINE}")
+    faults = tuple(parse_fault(e, f"{source}: faults[{i}]") for i, e in enumerate(entries))
+    ids = [f.id for f in faults if f.id]
+    if len(ids) != len(set(ids)):
+        raise ConfigError(source, "faults", "two faults have the same id")
+    return faults
+
+
 def scenario_from_table(data: Mapping[str, Any], source: str) -> Scenario:
+    data = dict(data) if isinstance(data, Mapping) else data
+    faults = _timeline(data.pop("faults"), source) if isinstance(data, dict) and "faults" in data else ()
     c = parse(data, SCHEMA, source)
     w = c["plant"]["wrench"]
     wrench = ExternalWrench(**w)
     return Scenario(c["name"], c["description"], c["start"], c["plant"]["mass"],
                     NO_WRENCH if wrench.is_zero else wrench, dict(c["autopilot"]), source,
-                    OutcomeLimits(**c["outcome"]))
+                    OutcomeLimits(**c["outcome"]), faults)
 
 
 def builtin_scenarios() -> list[str]:

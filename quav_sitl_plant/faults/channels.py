@@ -1,0 +1,167 @@
+"""What active faults do to a stream: a sensor unit's samples, or the HIL link's frames.
+
+Both are pure and deterministic: their randomness comes from a ``random.Random`` the schedule seeds from
+the run's seed and the fault's id, so a run is reproduced from its logged seed.
+"""
+from __future__ import annotations
+
+import random
+from collections import deque
+from typing import Sequence
+
+from .catalogue import Fault
+
+NAN = float("nan")
+
+
+class SensorChannel:
+    """The faults of one sensor unit, applied to each sample it produces, in this order: delay (the
+    sample from N samples ago), stuck (the first sample after the onset, held), bias step and drift, extra
+    noise, garbage, off (no sample at all). GPS-only kinds are kept as fields the GPS sensor reads."""
+
+    def __init__(self, unit: str):
+        self.unit = unit
+        self.faults: list[tuple[Fault, float, random.Random]] = []    # (fault, onset plant time, rng)
+        self.off = False
+        self._stuck: tuple | None = None
+        self._stuck_on = False
+        self._delay: deque | None = None
+        self.fix_lost = False
+        self.jump = (0.0, 0.0, 0.0)
+        self.degrade: tuple[int, int] | None = None       # (fix_type, satellites)
+
+    def add(self, fault: Fault, t: float, rng: random.Random) -> None:
+        self.faults.append((fault, t, rng))
+        self._refresh()
+
+    def remove(self, fault_id: str) -> None:
+        self.faults = [f for f in self.faults if f[0].id != fault_id]
+        self._refresh()
+
+    def _refresh(self) -> None:
+        kinds = {f.kind for f, _, _ in self.faults}
+        self.off = "sensor_off" in kinds
+        if "sensor_stuck" not in kinds:
+            self._stuck, self._stuck_on = None, False
+        else:
+            self._stuck_on = True
+        delays = [f.params["samples"] for f, _, _ in self.faults if f.kind == "sensor_delay"]
+        if not delays:
+            self._delay = None
+        elif self._delay is None or self._delay.maxlen != max(delays) + 1:
+            self._delay = deque(maxlen=max(delays) + 1)
+        self.fix_lost = "gps_fix_loss" in kinds
+        jx = jy = jz = 0.0
+        for f, _, _ in self.faults:
+            if f.kind == "gps_jump":
+                jx, jy, jz = jx + f.params["offset_ned"][0], jy + f.params["offset_ned"][1], jz + f.params["offset_ned"][2]
+        self.jump = (jx, jy, jz)
+        deg = [(f.params["fix_type"], f.params["satellites"]) for f, _, _ in self.faults if f.kind == "gps_degrade"]
+        self.degrade = (min(d[0] for d in deg), min(d[1] for d in deg)) if deg else None
+
+    @property
+    def active(self) -> bool:
+        return bool(self.faults)
+
+    def apply(self, t: float, values: Sequence[float]) -> tuple | None:
+        """The sample the unit reports at plant time t for the true-plus-noise `values`; None when off."""
+        v = tuple(values)
+        if self._delay is not None:
+            self._delay.append(v)
+            v = self._delay[0]
+        if self._stuck_on:
+            if self._stuck is None:
+                self._stuck = v
+            v = self._stuck
+        n = len(v)
+        out = list(v)
+        garbage = None
+        for f, t0, rng in self.faults:
+            k = f.kind
+            if k == "sensor_bias":
+                b = f.params["bias"]
+                for i in range(n):
+                    out[i] += b[i]
+            elif k == "sensor_drift":
+                r, dt = f.params["rate"], t - t0
+                for i in range(n):
+                    out[i] += r[i] * dt
+            elif k == "sensor_noise":
+                s = f.params["sigma"]
+                for i in range(n):
+                    out[i] += rng.gauss(0.0, s)
+            elif k == "sensor_garbage":
+                garbage = (f, rng)
+        if garbage is not None:
+            f, rng = garbage
+            if f.params["values"] == "nan":
+                out = [NAN] * n
+            else:
+                s = f.params["scale"]
+                out = [rng.uniform(-s, s) for _ in range(n)]
+        return None if self.off else tuple(out)
+
+
+class LinkChannel:
+    """The faults of one direction of the HIL link. `push(frame)` takes the frame the sender would send
+    now and returns the frames that go out now (none, it, a duplicate, or an earlier one): drop with p,
+    delay by N frames (the queue fills first: nothing goes out for the first N), duplicate with p, and swap
+    with the next frame with p."""
+
+    def __init__(self, direction: str):
+        self.direction = direction
+        self.faults: list[tuple[Fault, random.Random]] = []
+        self._queue: deque = deque()
+        self._held = None
+        self.dropped = self.duplicated = self.reordered = 0
+
+    def add(self, fault: Fault, rng: random.Random) -> None:
+        self.faults.append((fault, rng))
+
+    def remove(self, fault_id: str) -> list:
+        """Clear one fault; what its delay or reordering still holds is released in order."""
+        self.faults = [f for f in self.faults if f[0].id != fault_id]
+        if any(f.kind in ("link_delay", "link_reorder") for f, _ in self.faults):
+            return []
+        out = list(self._queue)
+        self._queue.clear()
+        if self._held is not None:
+            out.append(self._held)
+            self._held = None
+        return out
+
+    def remove_all(self) -> list:
+        self.faults = []
+        return self.remove("")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.faults)
+
+    def push(self, frame) -> list:
+        delay = 0
+        for f, rng in self.faults:
+            k = f.kind
+            if k == "link_drop" and rng.random() < f.params["p"]:
+                self.dropped += 1
+                return []
+            if k == "link_delay":
+                delay = max(delay, f.params["samples"])
+        out = [frame]
+        if delay:
+            self._queue.append(frame)
+            out = []
+            while len(self._queue) > delay:
+                out.append(self._queue.popleft())
+        for f, rng in self.faults:
+            k = f.kind
+            if k == "link_duplicate" and out and rng.random() < f.params["p"]:
+                self.duplicated += 1
+                out = out + [out[-1]]
+            elif k == "link_reorder":
+                if self._held is not None:
+                    out, self._held = out[:1] + [self._held] + out[1:], None
+                elif out and rng.random() < f.params["p"]:
+                    self.reordered += 1
+                    self._held, out = out[0], out[1:]
+        return out
