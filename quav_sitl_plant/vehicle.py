@@ -36,6 +36,12 @@ VEHICLE_SCHEMA = {
     "omega_max": Field("float", 1000.0, lo=0.0, hi=_BIG, doc="rad/s, highest rotor speed; wire u=1"),
     "motor_tau": Field("float", 0.0, lo=0.0, hi=100.0, doc="s, first-order motor lag (0 = none)"),
     "inertia_set": Field("str", "as-simulated", doc="name of the [inertia.<name>] set to use"),
+    "drag": {
+        "linear": Field("floats", (0.0, 0.0, 0.0), length=3, lo=0.0, hi=1e3,
+                        doc="N/(m/s), body x, y, z: drag on the airspeed (acts only with a wind fault)"),
+        "quadratic": Field("floats", (0.0, 0.0, 0.0), length=3, lo=0.0, hi=1e3,
+                           doc="N/(m/s)^2, body x, y, z: times |airspeed| * airspeed"),
+    },
     "inertia": Field("table", doc="named inertia sets, each {ixx, iyy, izz} in kg m^2"),
 }
 
@@ -77,7 +83,9 @@ class VehicleParams:
     mass [kg]; ixx, iyy, izz [kg m^2] (principal, body FRD axes); c_t [N s^2] and c_q [N m s^2]
     per rotor (T_i = c_t w_i^2 along -z_b, drag torque c_q w_i^2); arm [m]; g [m/s^2];
     omega_min, omega_max [rad/s] rotor speed limits (omega_max is also the wire command's full
-    scale, w = u * omega_max); motor_tau [s] first-order motor lag (0 = none);
+    scale, w = u * omega_max); motor_tau [s] first-order motor lag (0 = none); drag_linear
+    [N/(m/s)] and drag_quadratic [N/(m/s)^2], body axes, the drag model a wind fault acts through
+    (faults/wind.py: the paper's model has none, so the plant applies it only with wind);
     inertia_set: the name of the inertia set the values came from (for logs; "custom" if built
     by hand). Invalid values raise ConfigError (a ValueError).
     """
@@ -93,10 +101,18 @@ class VehicleParams:
     omega_min: float = 0.0
     omega_max: float = 1000.0
     motor_tau: float = 0.0
+    drag_linear: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drag_quadratic: tuple[float, float, float] = (0.0, 0.0, 0.0)
     inertia_set: str = "custom"
 
     def __post_init__(self) -> None:
         _check_params({f.name: getattr(self, f.name) for f in fields(self)}, "VehicleParams")
+        for name in ("drag_linear", "drag_quadratic"):
+            value = tuple(getattr(self, name))
+            if len(value) != 3 or not all(isinstance(c, (int, float)) and math.isfinite(c) and c >= 0.0
+                                          for c in value):
+                raise ConfigError("VehicleParams", name, f"expected 3 finite numbers >= 0, got {value!r}")
+            object.__setattr__(self, name, tuple(float(c) for c in value))
 
     @property
     def hover_thrust(self) -> float:
@@ -174,6 +190,7 @@ def vehicle_from_table(data: Mapping[str, Any], source: str = "", *, inertia: st
             raise fail(exc) from None
     values = {k: top[k] for k in ("mass", "g", "c_t", "c_q", "arm", "omega_min", "omega_max", "motor_tau")}
     values.update(parsed_sets[chosen])
+    values["drag_linear"], values["drag_quadratic"] = top["drag"]["linear"], top["drag"]["quadratic"]
     try:
         _check_params(values, source)
     except ConfigError as exc:

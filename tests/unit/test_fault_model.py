@@ -260,3 +260,13 @@ def test_a_scenario_file_carries_a_fault_timeline_and_refuses_a_bad_entry_naming
     with pytest.raises(ConfigError) as e:
         load_scenario(str(p))
     assert "faults[0]" in str(e.value) and "params.loss" in str(e.value)
+
+
+def test_the_vehicle_file_gives_the_drag_model_and_refuses_a_negative_coefficient():
+    from quav_config import ConfigError
+    from quav_sitl_plant.vehicle import load_vehicle
+    v = load_vehicle()
+    assert v.drag_linear == pytest.approx((4 * 1.19e-4 * v.hover_omega,) * 2 + (0.0,), rel=0.01)
+    assert v.drag_quadratic == (0.005, 0.005, 0.01)
+    with pytest.raises(ConfigError, match="drag.quadratic"):
+        load_vehicle(overrides={"drag.quadratic": [0.0, -1.0, 0.0]})
