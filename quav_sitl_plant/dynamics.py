@@ -105,6 +105,8 @@ class Plant:
         # wrench
         "_wrench", "_w_on", "_k_on", "_fex", "_fey", "_fez", "_tbx", "_tby", "_tbz",
         "_te", "_te1", "_te2", "_te3",
+        # faults (set_rotor_faults, set_fault_wrench): rotor speed rules, effectiveness, per-rotor lag, extra wrench, mass
+        "_rf", "_eff", "_a4", "_ah4", "_xf_on", "_xfx", "_xfy", "_xfz", "_xtx", "_xty", "_xtz", "_m0",
     )
 
     def __init__(self, vehicle: VehicleParams, dt: float = 0.001, integrator: str = "rk4", *,
@@ -131,6 +133,13 @@ class Plant:
         self._lag = self.rotors.has_lag
         self._a = self.rotors.decay
         self._ah = self.rotors.decay_half
+        self._a4 = (self._a,) * 4
+        self._ah4 = (self._ah,) * 4
+        self._rf = None
+        self._eff = None
+        self._xf_on = False
+        self._xfx = self._xfy = self._xfz = self._xtx = self._xty = self._xtz = 0.0
+        self._m0 = v.mass
         self._lo = v.omega_min
         self._hi = v.omega_max
         self._m = v.mass
@@ -240,6 +249,42 @@ class Plant:
         self._w_on = True
         self._k_on = None
 
+    def set_rotor_faults(self, rotor=None) -> None:
+        """Rotor faults from the next step on (quav_sitl_plant.faults): rotor is a
+        faults.effects.RotorFaults (None: nominal) giving the speed each motor is driven to, its
+        effectiveness on thrust and drag torque, and its lag."""
+        if rotor is None or rotor.nominal:
+            self._rf = self._eff = None
+            self._a4, self._ah4 = (self._a,) * 4, (self._ah,) * 4
+            self._lag = self.rotors.has_lag
+            return
+        self._rf = rotor if rotor.any_speed else None
+        self._eff = None if rotor.effectiveness == [1.0, 1.0, 1.0, 1.0] else tuple(rotor.effectiveness)
+        taus = [self.vehicle.motor_tau if lag is None else lag for lag in rotor.lag]
+        dt = self.dt
+        self._a4 = tuple(math.exp(-dt / tau) if tau > 0.0 else 0.0 for tau in taus)
+        self._ah4 = tuple(math.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0 for tau in taus)
+        self._lag = any(tau > 0.0 for tau in taus)
+
+    def set_fault_wrench(self, force_world: Sequence[float] = (0.0, 0.0, 0.0),
+                         torque_body: Sequence[float] = (0.0, 0.0, 0.0), extra_mass: float = 0.0) -> None:
+        """Fault wrenches from the next step on, held until set again: an extra world force [N] and
+        body torque [N m] (wrench faults, drag, a payload's weight lever) and extra_mass [kg] (a payload;
+        the inertia is kept). The defaults restore the nominal vehicle."""
+        m = self._m0 + extra_mass
+        if not (math.isfinite(m) and m >= 1e-3 * self._m0):
+            raise ValueError(f"a payload of {extra_mass!r} kg leaves no vehicle (nominal mass {self._m0} kg)")
+        if m != self._m:
+            self._m, self._minv = m, 1.0 / m
+            if self._w_on:
+                self._activate_wrench()            # its force per unit mass changes with the mass
+        fx, fy, fz = force_world
+        tx, ty, tz = torque_body
+        minv = self._minv
+        self._xfx, self._xfy, self._xfz = fx * minv, fy * minv, fz * minv
+        self._xtx, self._xty, self._xtz = float(tx), float(ty), float(tz)
+        self._xf_on = bool(fx or fy or fz or tx or ty or tz)
+
     def hold(self) -> None:
         """Hold the vehicle still where it is (velocity and body rate set to zero)."""
         x = self._x
@@ -268,6 +313,10 @@ class Plant:
         c1, c2, c3, c4 = omega_cmd
         lo = self._lo
         hi = self._hi
+        rf = self._rf
+        if rf is not None:
+            c1, c2 = rf.command(0, c1, hi), rf.command(1, c2, hi)
+            c3, c4 = rf.command(2, c3, hi), rf.command(3, c4, hi)
         if c1 < lo:
             c1 = lo
         elif c1 > hi:
@@ -296,21 +345,24 @@ class Plant:
         # ---- rotor speeds at the stage times, and the rotor wrench there
         if self._lag:
             a1, a2, a3, a4 = self._r                     # start of step
-            e = self._ah
-            b1 = c1 + (a1 - c1) * e                      # mid step
-            b2 = c2 + (a2 - c2) * e
-            b3 = c3 + (a3 - c3) * e
-            b4 = c4 + (a4 - c4) * e
-            e = self._a
-            d1 = c1 + (a1 - c1) * e                      # end of step
-            d2 = c2 + (a2 - c2) * e
-            d3 = c3 + (a3 - c3) * e
-            d4 = c4 + (a4 - c4) * e
+            e1, e2, e3, e4 = self._ah4
+            b1 = c1 + (a1 - c1) * e1                     # mid step
+            b2 = c2 + (a2 - c2) * e2
+            b3 = c3 + (a3 - c3) * e3
+            b4 = c4 + (a4 - c4) * e4
+            e1, e2, e3, e4 = self._a4
+            d1 = c1 + (a1 - c1) * e1                     # end of step
+            d2 = c2 + (a2 - c2) * e2
+            d3 = c3 + (a3 - c3) * e3
+            d4 = c4 + (a4 - c4) * e4
             self._r = (d1, d2, d3, d4)
             s1 = d1 * d1
             s2 = d2 * d2
             s3 = d3 * d3
             s4 = d4 * d4
+            eff = self._eff
+            if eff is not None:                          # a weakened rotor: thrust and drag torque
+                s1, s2, s3, s4 = s1 * eff[0], s2 * eff[1], s3 * eff[2], s4 * eff[3]
             Fd = ct * (s1 + s2 + s3 + s4) * minv          # end: thrust / m
             Xd = lct * (s4 - s2)
             Yd = lct * (s1 - s3)
@@ -321,6 +373,9 @@ class Plant:
             s2 = c2 * c2
             s3 = c3 * c3
             s4 = c4 * c4
+            eff = self._eff
+            if eff is not None:
+                s1, s2, s3, s4 = s1 * eff[0], s2 * eff[1], s3 * eff[2], s4 * eff[3]
             Fd = ct * (s1 + s2 + s3 + s4) * minv
             Xd = lct * (s4 - s2)
             Yd = lct * (s1 - s3)
@@ -348,6 +403,16 @@ class Plant:
         else:
             AX = AY = 0.0
             tbx = tby = tbz = 0.0
+        if self._xf_on:                                  # fault wrenches (set_fault_wrench)
+            AX += self._xfx
+            AY += self._xfy
+            G += self._xfz
+            tbx += self._xtx
+            tby += self._xty
+            tbz += self._xtz
+            Xd += self._xtx
+            Yd += self._xty
+            Zd += self._xtz
 
         if self._on_ground:
             # net downward specific force with the end-of-step thrust; rest while it is >= 0
@@ -360,6 +425,8 @@ class Plant:
             s2 = a2 * a2
             s3 = a3 * a3
             s4 = a4 * a4
+            if eff is not None:
+                s1, s2, s3, s4 = s1 * eff[0], s2 * eff[1], s3 * eff[2], s4 * eff[3]
             Fa = ct * (s1 + s2 + s3 + s4) * minv
             Xa = lct * (s4 - s2) + tbx
             Ya = lct * (s1 - s3) + tby
@@ -368,6 +435,8 @@ class Plant:
             s2 = b2 * b2
             s3 = b3 * b3
             s4 = b4 * b4
+            if eff is not None:
+                s1, s2, s3, s4 = s1 * eff[0], s2 * eff[1], s3 * eff[2], s4 * eff[3]
             Fb = ct * (s1 + s2 + s3 + s4) * minv
             Xb = lct * (s4 - s2) + tbx
             Yb = lct * (s1 - s3) + tby
@@ -643,15 +712,30 @@ class Plant:
         """The last command after clamping [rad/s]."""
         return self._c
 
+    def _effective_speeds(self) -> Vec4:
+        """Rotor speeds scaled so that their squares carry each rotor's effectiveness."""
+        eff = self._eff
+        r = self._r
+        return r if eff is None else tuple(w * math.sqrt(e) for w, e in zip(r, eff))
+
     @property
     def thrust(self) -> float:
-        """Total rotor thrust [N] (along -z_b) at the current rotor speeds."""
-        return self.rotors.wrench(self._r)[0]
+        """Total rotor thrust [N] (along -z_b) at the current rotor speeds (with rotor faults)."""
+        return self.rotors.wrench(self._effective_speeds())[0]
 
     @property
     def rotor_torque(self) -> Vec3:
-        """Rotor torque (tau_x, tau_y, tau_z) [N m] body FRD at the current rotor speeds."""
-        return self.rotors.wrench(self._r)[1:4]
+        """Rotor torque (tau_x, tau_y, tau_z) [N m] body FRD at the current rotor speeds (with rotor
+        faults)."""
+        return self.rotors.wrench(self._effective_speeds())[1:4]
+
+    @property
+    def rotor_deficit(self) -> tuple[float, Vec3]:
+        """(thrust [N], torque [N m] body) the rotors' faults withhold now: nominal minus delivered, at
+        the current speeds; what the wrench estimator sees of a weakened rotor."""
+        nominal = self.rotors.wrench(self._r)
+        actual = self.rotors.wrench(self._effective_speeds())
+        return nominal[0] - actual[0], (nominal[1] - actual[1], nominal[2] - actual[2], nominal[3] - actual[3])
 
     def _third_rows(self) -> tuple[Vec3, Vec3]:
         """(R e3, R^T e3) of the current attitude."""
@@ -662,14 +746,16 @@ class Plant:
 
     @property
     def external_force_world(self) -> Vec3:
-        """The wrench's world force [N] acting now ((0, 0, 0) before it starts)."""
+        """The wrench's world force [N] acting now ((0, 0, 0) before it starts), fault forces included."""
         m = self._m
-        return (self._fex * m, self._fey * m, self._fez * m)
+        if not self._xf_on:
+            return (self._fex * m, self._fey * m, self._fez * m)
+        return ((self._fex + self._xfx) * m, (self._fey + self._xfy) * m, (self._fez + self._xfz) * m)
 
     @property
     def external_torque_body(self) -> Vec3:
-        """The wrench's body torque plus Q(eta)^-T tau_e [N m] acting now."""
-        X, Y, Z = self._tbx, self._tby, self._tbz
+        """The wrench's body torque plus Q(eta)^-T tau_e [N m] acting now, fault torques included."""
+        X, Y, Z = self._tbx + self._xtx, self._tby + self._xty, self._tbz + self._xtz
         if self._te:
             (_, _, _), (r31, r32, r33) = self._third_rows()
             cc = max(r32 * r32 + r33 * r33, _COS_MIN2)
