@@ -8,8 +8,8 @@ Every model samples the rigid-body truth (NED world, FRD body, quaternion (w, x,
   barometer     ISA (troposphere): p = 1013.25 (1 - 2.25577e-5 h)^5.25588 [hPa] at altitude
                 h = home_alt - z [m AMSL]; temperature = 15 - 0.0065 h + offset [°C];
                 pressure_alt [m] = the ISA altitude of the (noisy) pressure.
-  GPS           lat/lon by the flat-earth approximation about home (radius 6371000 m, PX4's
-                CONSTANTS_RADIUS_OF_EARTH): lat = lat0 + n/R, lon = lon0 + e/(R cos lat0) [rad];
+  GPS           lat/lon by quav_wire.geodesy's map about home (PX4's azimuthal equidistant
+                projection, radius 6371000 m: the one the vehicle's telemetry and missions use);
                 alt = home_alt - z [m AMSL]; NED velocity [m/s]; fix type, eph/epv [cm],
                 satellites from the configuration.
 
@@ -48,18 +48,19 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from quav_config import ConfigError, Field, load_toml, parse
+from quav_wire.geodesy import MapProjection, alt_amsl, alt_mm
+from quav_wire.ints import clamp_int as _clamp_int
 
 __all__ = [
     "SENSOR_SCHEMA", "SensorConfig", "SensorSuite", "sensor_config", "load_sensor_config",
     "isa_pressure_hpa", "isa_altitude_m", "isa_temperature_c", "ned_to_geodetic",
-    "specific_force_body", "FAULT_MODES", "SENSOR_UNITS", "EARTH_RADIUS_M",
+    "specific_force_body", "FAULT_MODES", "SENSOR_UNITS",
 ]
 
 FAULT_MODES = ("none", "off", "stuck")
 SENSOR_UNITS = ("accel", "gyro", "mag", "baro", "gps", "odometry")
 VELOCITY_FRAMES = ("local_ned", "body_frd")
 
-EARTH_RADIUS_M = 6371000.0          # PX4 CONSTANTS_RADIUS_OF_EARTH
 ISA_P0_HPA = 1013.25
 ISA_T0_C = 15.0
 ISA_LAPSE = 0.0065                  # K/m
@@ -185,12 +186,10 @@ def isa_temperature_c(alt_m: float) -> float:
 
 def ned_to_geodetic(home: tuple[float, float, float], n: float, e: float, d: float
                     ) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m AMSL) of the NED point (n, e, d) [m] about home (lat, lon, alt):
-    flat-earth approximation, radius EARTH_RADIUS_M."""
-    lat0, lon0, alt0 = home
-    lat = lat0 + math.degrees(n / EARTH_RADIUS_M)
-    lon = lon0 + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
-    return lat, lon, alt0 - d
+    """(lat_deg, lon_deg, alt_m AMSL) of the NED point (n, e, d) [m] about home (lat, lon, alt), by
+    quav_wire.geodesy's map."""
+    lat, lon = MapProjection(home[0], home[1]).reproject(n, e)
+    return lat, lon, alt_amsl(home[2], d)
 
 
 def specific_force_body(x: tuple, rotor_speeds: tuple, resting: bool, f_ext_world: tuple | None,
@@ -290,11 +289,7 @@ class SensorSuite:
         self._gps_vn = gps["vel_noise_ms"]
         self._gps_const = (gps["eph_cm"], gps["epv_cm"], gps["satellites"], gps["fix_type"])
         self._gps_last: tuple | None = None
-        lat0 = math.radians(self.home[0])
-        self._lat_e7_per_m = 1e7 * math.degrees(1.0 / EARTH_RADIUS_M)
-        self._lon_e7_per_m = 1e7 * math.degrees(1.0 / (EARTH_RADIUS_M * math.cos(lat0)))
-        self._lat0_e7 = self.home[0] * 1e7
-        self._lon0_e7 = self.home[1] * 1e7
+        self._map = MapProjection(self.home[0], self.home[1])
         # ODOMETRY and HIL_STATE_QUATERNION
         self.odometry_velocity_frame = cfg["odometry"]["velocity_frame"]
         self._gt_sched = _Schedule(cfg["ground_truth"]["rate_hz"])
@@ -436,11 +431,7 @@ class SensorSuite:
             cog = 65535                                        # unknown
         else:
             cog = _clamp_int(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0, 0, 35999)
-        out = (fix,
-               _clamp_int(self._lat0_e7 + n * self._lat_e7_per_m, -900000000, 900000000),
-               _clamp_int(self._lon0_e7 + e * self._lon_e7_per_m, -1800000000, 1800000000),
-               _clamp_int((self.home[2] - d) * 1000.0, -2**31, 2**31 - 1),
-               eph, epv, vel_cm,
+        out = (fix, *self.geodetic_e7(n, e, d), eph, epv, vel_cm,
                _clamp_int(vn * 100.0, -32767, 32767), _clamp_int(ve * 100.0, -32767, 32767),
                _clamp_int(vd * 100.0, -32767, 32767), cog, sats)
         self._gps_last = out
@@ -451,18 +442,6 @@ class SensorSuite:
         return self._gt_sched.due(t_us)
 
     def geodetic_e7(self, n: float, e: float, d: float) -> tuple[int, int, int]:
-        """(lat degE7, lon degE7, alt mm AMSL) of a NED point, no noise."""
-        return (_clamp_int(self._lat0_e7 + n * self._lat_e7_per_m, -900000000, 900000000),
-                _clamp_int(self._lon0_e7 + e * self._lon_e7_per_m, -1800000000, 1800000000),
-                _clamp_int((self.home[2] - d) * 1000.0, -2**31, 2**31 - 1))
-
-
-def _clamp_int(v: float, lo: int, hi: int) -> int:
-    """round(v) limited to [lo, hi]; NaN -> 0 (an int field can never make the encoder raise)."""
-    if v != v:
-        return 0
-    if v <= lo:
-        return lo
-    if v >= hi:
-        return hi
-    return int(round(v))
+        """(lat degE7, lon degE7, alt mm AMSL) of a NED point (as given: noise is the caller's)."""
+        lat, lon = self._map.reproject_e7(n, e)
+        return lat, lon, alt_mm(alt_amsl(self.home[2], d))

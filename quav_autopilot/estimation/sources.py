@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from math import isfinite, sqrt
 
+from quav_wire.geodesy import ned_from_global
+
 from .state import VehicleState
 
 MAV_FRAME_LOCAL_NED = 1
@@ -84,8 +86,7 @@ def from_odometry(rec, t: float, stats: SourceStats) -> VehicleState | None:
 
 def from_ground_truth(rec, t: float, origin_lla: tuple[float, float, float], stats: SourceStats) -> VehicleState | None:
     """HIL_STATE_QUATERNION (lat/lon degE7, alt mm, cm/s) -> state, positions projected about origin_lla
-    with PX4's map projection (the one mission waypoints use)."""
-    from ..link.mission_encoding import ned_from_global
+    with quav_wire.geodesy's map (the one mission waypoints use)."""
     n, e = ned_from_global(rec.lat * 1e-7, rec.lon * 1e-7, origin_lla[:2])
     d = origin_lla[2] - rec.alt * 1e-3
     return _checked(t, (n, e, d), (rec.vx * 0.01, rec.vy * 0.01, rec.vz * 0.01), tuple(rec.attitude_quaternion),

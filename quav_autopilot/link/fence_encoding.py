@@ -6,7 +6,7 @@
   NAV_FENCE_RETURN_POINT 5000                                 accepted, not used (a breach's RTL goes home)
 
 x/y are latitude/longitude (degE7) in the global frames, as QGroundControl and MAVSDK send them, mapped to
-local NED as mission items are (mission_encoding.ned_from_global about `home`), or north/east metres
+local NED as mission items are (quav_wire.geodesy.ned_from_global about `home`), or north/east metres
 (x 1e4) in MAV_FRAME_LOCAL_NED. Altitudes are not part of a zone (the height limit is GF_MAX_VER_DIST).
 """
 from __future__ import annotations
@@ -14,9 +14,11 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+from quav_wire.geodesy import ned_from_global
+
 from ..guidance.geofence import Geofence, Zone
 from . import mission_items as mi
-from .mission_encoding import MissionItemError, ned_from_global
+from .mission_encoding import MissionItemError
 
 POLYGONS = {mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: True, mi.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False}
 CIRCLES = {mi.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: True, mi.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: False}

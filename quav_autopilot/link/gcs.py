@@ -74,8 +74,8 @@ changes as MISSION_CURRENT, mode and arming changes as an extra HEARTBEAT, lande
 EXTENDED_SYS_STATE. Streams run on fixed grids of integer microseconds (`RateGroup`), so they never drift.
 Messages that need the state estimate are skipped while there is none (or it is not finite).
 
-GLOBAL_POSITION_INT and HOME_POSITION are a flat-earth projection of NED about the Supervisor's home point,
-whose geodetic position is `GcsConfig.home_lla` (lat, lon [deg], alt AMSL [m]).
+GLOBAL_POSITION_INT and HOME_POSITION map NED about the Supervisor's home point by quav_wire.geodesy (as
+missions do), home's geodetic position being `GcsConfig.home_lla` (lat, lon [deg], alt AMSL [m]).
 """
 from __future__ import annotations
 
@@ -87,6 +87,7 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 from quav_wire.ints import INT32, boot_ms, clamp_int, time_ns, time_us
+from quav_wire.geodesy import alt_amsl, down_from_amsl, global_from_ned, ned_from_global
 
 from ..control.euler_model import euler_from_quaternion
 from ..estimation.state import VehicleState
@@ -213,7 +214,6 @@ DEFAULT_CAPABILITIES = (CAP_MISSION_FLOAT | CAP_PARAM_FLOAT | CAP_MISSION_INT | 
 
 MAV_PARAM_TYPE_REAL32 = 9
 UINT16_MAX = 0xFFFF
-EARTH_RADIUS = 6378137.0   # m, WGS-84 equatorial (flat-earth projection about home)
 
 #: Default telemetry rates [Hz] by message id.
 DEFAULT_RATES_HZ: dict[int, float] = {
@@ -259,21 +259,17 @@ def message_id(key: int | str) -> int:
 
 
 def ned_to_lla(home_lla: tuple[float, float, float], home_ned, p) -> tuple[float, float, float]:
-    """Flat-earth geodetic position (lat, lon [deg], alt AMSL [m]) of NED point `p`, home at `home_ned`."""
-    lat0, lon0, alt0 = home_lla
-    dn, de = p[0] - home_ned[0], p[1] - home_ned[1]
-    lat = lat0 + math.degrees(dn / EARTH_RADIUS)
-    lon = lon0 + math.degrees(de / (EARTH_RADIUS * math.cos(math.radians(lat0))))
-    return lat, lon, alt0 + (home_ned[2] - p[2])
+    """Geodetic position (lat, lon [deg], alt AMSL [m]) of NED point `p`, home (at `home_lla`) at
+    `home_ned`: quav_wire.geodesy's map about home, the one missions and the plant's GPS use."""
+    lat, lon = global_from_ned(p[0] - home_ned[0], p[1] - home_ned[1], home_lla)
+    return lat, lon, alt_amsl(home_lla[2], p[2] - home_ned[2])
 
 
 def lla_to_ned(home_lla: tuple[float, float, float], home_ned, lat: float, lon: float,
                alt: float) -> tuple[float, float, float]:
     """Inverse of `ned_to_lla`."""
-    lat0, lon0, alt0 = home_lla
-    n = math.radians(lat - lat0) * EARTH_RADIUS
-    e = math.radians(lon - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0))
-    return home_ned[0] + n, home_ned[1] + e, home_ned[2] - (alt - alt0)
+    n, e = ned_from_global(lat, lon, home_lla)
+    return home_ned[0] + n, home_ned[1] + e, home_ned[2] + down_from_amsl(home_lla[2], alt)
 
 
 _clamp_int = clamp_int     # quav_wire.ints: NaN/inf/out-of-range safe

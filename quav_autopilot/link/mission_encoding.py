@@ -27,8 +27,8 @@ MAV_CMD_NAV_LOITER_TIME    any local frame  is; param2-4, x, y, z ignored
 (19)
 waypoint                   LOCAL_NED (1),   a line from the previous point to the target: NED
 MAV_CMD_NAV_WAYPOINT (16)  GLOBAL_REL_ALT   x/y m x 1e4, z down [m]; or lat/lon degE7 projected
-                           (3), GLOBAL_REL_ about ``home`` (PX4's azimuthal equidistant map
-                           ALT_INT (6)      projection), z altitude above home [m, up].
+                           (3), GLOBAL_REL_ about ``home`` (quav_wire.geodesy: PX4's azimuthal
+                           ALT_INT (6)      equidistant map), z altitude above home [m, up].
                                             duration T = max(1 s, 2.1875 d / cruise_speed) (the
                                             time law's peak speed is 2.1875 d / T); param1 hold
                                             [s]; param2/3 (radii) ignored; param4 yaw [deg]
@@ -78,6 +78,8 @@ from quav_autopilot.guidance.mission import (MAX_DURATION, MIN_DURATION, HelixIt
 from quav_autopilot.guidance.primitives import AXES, Helix, Vec3, unit_vector
 from quav_autopilot.guidance.time_law import S_DOT_PEAK
 
+from quav_wire.geodesy import DEG_E7, ned_from_global
+
 from . import mission_items as mi
 from .mission_items import MissionItem, MissionItemError
 from .mission_validation import ItemValidator
@@ -92,8 +94,6 @@ AXIS_NUMBERS: dict[str, int] = {v: k for k, v in AXIS_CODES.items()}
 LINE_ABSOLUTE, LINE_RELATIVE = 0.0, 1.0
 POSITION_SCALE = 1e4   # local x/y: metres x 1e4 (0.1 mm)
 ANGLE_SCALE = 1e6      # helix y: micro-radians
-DEG_E7 = 1e7
-EARTH_RADIUS = 6371000.0  # m, as PX4's map projection
 
 #: Largest |z| [m] of an item (down, altitude, helix advance): as the state sources' plausibility limit.
 MAX_COORD_M = 1e5
@@ -377,49 +377,6 @@ def server_validate_plan(mission_type: int, items: Sequence[MissionItem]) -> int
     if mission_type != mi.MAV_MISSION_TYPE_MISSION:
         return mi.MAV_MISSION_ACCEPTED
     return validate_plan(items)
-
-
-# ---- geodesy ------------------------------------------------------------------------------------
-
-def _home_latlon(home) -> tuple[float, float]:
-    if home is None:
-        raise ValueError("a global-frame item needs the home position (home=(lat, lon) degrees)")
-    if len(home) not in (2, 3):
-        raise ValueError(f"home must be (lat, lon) or (lat, lon, alt), got {home!r}")
-    lat, lon = float(home[0]), float(home[1])
-    if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
-        raise ValueError(f"home lat/lon out of range: {home!r}")
-    return lat, lon
-
-
-def ned_from_global(lat: float, lon: float, home) -> tuple[float, float]:
-    """(north, east) [m] of lat/lon [deg] about home (lat, lon) [deg]: PX4's azimuthal equidistant
-    projection (``MapProjection::project``) on a 6371 km sphere."""
-    hlat, hlon = _home_latlon(home)
-    rl, rlon = math.radians(hlat), math.radians(hlon)
-    la, lo = math.radians(lat), math.radians(lon)
-    sin_l, cos_l = math.sin(la), math.cos(la)
-    cos_dl = math.cos(lo - rlon)
-    arg = min(1.0, max(-1.0, math.sin(rl) * sin_l + math.cos(rl) * cos_l * cos_dl))
-    c = math.acos(arg)
-    k = 1.0 if abs(c) < 1e-12 else c / math.sin(c)
-    north = k * (math.cos(rl) * sin_l - math.sin(rl) * cos_l * cos_dl) * EARTH_RADIUS
-    east = k * cos_l * math.sin(lo - rlon) * EARTH_RADIUS
-    return north, east
-
-
-def global_from_ned(north: float, east: float, home) -> tuple[float, float]:
-    """Inverse of :func:`ned_from_global`: (lat, lon) [deg] of a NED point about home."""
-    hlat, hlon = _home_latlon(home)
-    rl, rlon = math.radians(hlat), math.radians(hlon)
-    xr, yr = north / EARTH_RADIUS, east / EARTH_RADIUS
-    c = math.hypot(xr, yr)
-    if c == 0.0:
-        return hlat, hlon
-    sc, cc = math.sin(c), math.cos(c)
-    lat = math.asin(cc * math.sin(rl) + xr * sc * math.cos(rl) / c)
-    lon = rlon + math.atan2(yr * sc, c * math.cos(rl) * cc - xr * math.sin(rl) * sc)
-    return math.degrees(lat), math.degrees(lon)
 
 
 # ---- wire -> guidance -------------------------------------------------------------------------

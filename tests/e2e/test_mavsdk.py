@@ -32,6 +32,7 @@ import pytest
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link import modes
 from quav_autopilot.runtime.supervisor import Mode
+from quav_wire.geodesy import ned_from_global
 from quav_wire.transport import free_port
 
 pytestmark = pytest.mark.e2e
@@ -57,7 +58,6 @@ from mavsdk.plugins.mission_raw.mission_raw import MissionItem as RawItem  # noq
 from mavsdk.plugins.param.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, StatusTextType, Telemetry  # noqa: E402,E501
 
-EARTH_R = 6378137.0        # m: the vehicle's flat-earth projection radius (GcsConfig)
 ALT = 2.0                  # m above home: the takeoff altitude (the vehicle's default, MIS_TAKEOFF_ALT)
 LEG = 1.0                  # m north: the waypoint leg
 
@@ -326,8 +326,8 @@ def test_mavsdk_discovers_uploads_arms_takes_off_flies_the_mission_and_lands(sit
             assert max(abs(s[2] - y0) for s in leg) < 0.05 and max(abs(-s[3] - ALT) for s in leg) < 0.1
             end = leg[-1]
             assert math.hypot(end[1] - x0, end[2] - y0) < 0.05, f"not back over the start: {end}"
-            north_sdk = max(p.latitude_deg for p in rec.positions[lat_track_from:]) - lat0
-            north_sdk = math.radians(north_sdk) * EARTH_R
+            lat_max = max(p.latitude_deg for p in rec.positions[lat_track_from:])
+            north_sdk = ned_from_global(lat_max, lon0, (lat0, lon0))[0]     # the vehicle's map
             assert abs(north_sdk - north) < 0.05, (north_sdk, north)
             assert rec.last("armed") is True and rec.last("landed") == LandedState.IN_AIR
 
@@ -446,7 +446,7 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
 def test_mavsdk_gets_the_gps_global_origin_and_uploads_a_geofence(sitl):
     """Telemetry.get_gps_global_origin(): MAVSDK sends REQUEST_MESSAGE (512) for GPS_GLOBAL_ORIGIN (49)
     and waits for that message, as PX4 sends it. The origin is the geodetic position of local NED
-    (0, 0, 0): from HOME_POSITION (its lat/lon/alt and its local x/y/z), in the vehicle's flat-earth map.
+    (0, 0, 0): from HOME_POSITION (its lat/lon/alt and its local x/y/z), in the vehicle's map (quav_wire.geodesy).
     Then Geofence.upload_geofence (an inclusion square, an exclusion circle) goes up as a FENCE plan the
     vehicle flies: SYS_STATUS shows the fence, and arming inside the square but in the circle is refused."""
     from quav_autopilot.link.gcs import ned_to_lla

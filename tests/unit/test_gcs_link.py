@@ -21,6 +21,7 @@ from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.gcs import GcsConfig, GcsLink, ParamTable
 from quav_autopilot.link.mission_items import MissionItem
 from quav_autopilot.runtime.supervisor import Landed, Mode, Supervisor, SupervisorConfig
+from quav_wire import geodesy
 
 GCS = (255, 190)
 NAN = float("nan")
@@ -490,7 +491,8 @@ def test_state_telemetry_fields(rig):
     assert (att.rollspeed, att.pitchspeed, att.yawspeed) == pytest.approx((0.1, 0.2, 0.3))
     assert (lpos.x, lpos.y, lpos.z, lpos.vx, lpos.vy, lpos.vz) == pytest.approx((10, -20, -5, 1, -2, 0.5))
     lat0, lon0, alt0 = rig.link.cfg.home_lla
-    assert gpos.lat == round((lat0 + math.degrees(10.0 / gcs.EARTH_RADIUS)) * 1e7)
+    assert gpos.lat == round((lat0 + math.degrees(10.0 / geodesy.EARTH_RADIUS_M)) * 1e7)
+    assert (gpos.lat, gpos.lon) == geodesy.MapProjection(lat0, lon0).reproject_e7(10.0, -20.0)
     assert gpos.lon < round(lon0 * 1e7)                          # west of home
     n, e, d = gcs.lla_to_ned(rig.link.cfg.home_lla, (0, 0, 0), gpos.lat / 1e7, gpos.lon / 1e7,
                              gpos.alt / 1e3)

@@ -10,7 +10,7 @@ from quav_autopilot.guidance import LineItem, Mission
 from quav_autopilot.guidance.geofence import Geofence, Zone
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.fence_encoding import check_fence, fence_from_items
-from quav_autopilot.link.mission_encoding import global_from_ned
+from quav_wire.geodesy import global_from_ned
 from quav_autopilot.link.mission_items import MissionItem
 from quav_autopilot.runtime.supervisor import Landed, Mode, Result, Supervisor, SupervisorConfig
 

@@ -22,6 +22,7 @@ from quav_autopilot.link import mission_encoding as me
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_items import MissionItem, MissionItemError
 from quav_autopilot.link.mission_protocol import MissionServer
+from quav_wire import geodesy
 
 NAN = math.nan
 HELIX, LINE = me.MAV_CMD_QUAV_HELIX, me.MAV_CMD_QUAV_LINE
@@ -146,7 +147,7 @@ def test_local_waypoint_duration_from_distance_and_cruise_speed():
 
 
 def test_global_waypoint_is_projected_about_home():
-    lat, lon = me.global_from_ned(10.0, -5.0, HOME)
+    lat, lon = geodesy.global_from_ned(10.0, -5.0, HOME)
     assert me.ned_from_global(lat, lon, HOME) == pytest.approx((10.0, -5.0), abs=1e-6)
     wp = MissionItem(0, GREL_INT, mi.MAV_CMD_NAV_WAYPOINT, param4=NAN,
                      x=round(lat * 1e7), y=round(lon * 1e7), z=3.0)

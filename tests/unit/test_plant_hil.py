@@ -25,6 +25,7 @@ from quav_sitl_plant.vehicle import load_vehicle
 from quav_sitl_plant.wrench import ExternalWrench
 from quav_wire import Encoder
 from quav_wire.codec import encode_frame
+from quav_wire.geodesy import EARTH_RADIUS_M
 
 G = 9.81
 ARMED, AUTO, LOCKSTEP = 128, 4, 1
@@ -82,7 +83,7 @@ def test_isa_and_geodetic_models():
     assert lat - HOME[0] == pytest.approx(0.001, rel=1e-3)                   # 1 mdeg ≈ 111.19 m
     assert lon == HOME[1] and alt == 490.0
     _, lon, _ = ned_to_geodetic(HOME, 0.0, 100.0, 0.0)
-    assert (lon - HOME[1]) * math.pi / 180 * 6371000.0 * math.cos(math.radians(HOME[0])) == pytest.approx(100.0)
+    assert (lon - HOME[1]) * math.pi / 180 * EARTH_RADIUS_M * math.cos(math.radians(HOME[0])) == pytest.approx(100.0)
 
 
 def test_sensors_at_rest_held(vehicle):
