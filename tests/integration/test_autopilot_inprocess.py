@@ -41,7 +41,7 @@ from quav_sitl_plant.hil import HilLink
 from quav_sitl_plant.runner import PAPER_START
 from quav_sitl_plant.scenario import load_scenario
 from quav_sitl_plant.vehicle import load_vehicle
-from quav_wire import MSG_ID_HIL_ACTUATOR_CONTROLS, MSG_ID_HIL_SENSOR, MSG_ID_ODOMETRY, FrameParser
+from quav_wire import MSG_ID_HIL_ACTUATOR_CONTROLS, MSG_ID_HIL_GPS, MSG_ID_HIL_SENSOR, MSG_ID_ODOMETRY, FrameParser
 from quav_wire.codec import Encoder
 
 GCS = (255, 190)
@@ -55,9 +55,10 @@ ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
 class InProcessSitl:
-    """Plant + autopilot + GCS in one process (see the module doc); sensors: the plant's SensorSuite."""
+    """Plant + autopilot + GCS in one process (see the module doc); sensors: the plant's SensorSuite;
+    start: where a paper-start plant is held (default PAPER_START)."""
 
-    def __init__(self, scenario: str, log=None, sensors=None):
+    def __init__(self, scenario: str, log=None, sensors=None, start=PAPER_START):
         sc = self.scenario = load_scenario(scenario)
         cfg = autopilot_config()
         ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot})
@@ -67,7 +68,7 @@ class InProcessSitl:
         self.sysid = cfg.sysid
         vehicle = load_vehicle(inertia=INERTIA, overrides=sc.vehicle_overrides())
         if sc.start == "paper":      # as quav_sitl_plant.runner.make_plant
-            self.plant = Plant(vehicle, ctrl.dt, position=PAPER_START, held=True, wrench=sc.wrench)
+            self.plant = Plant(vehicle, ctrl.dt, position=start, held=True, wrench=sc.wrench)
         else:
             self.plant = Plant(vehicle, ctrl.dt, position=(0.0, 0.0, 0.0), wrench=sc.wrench)
         self.hil = HilLink(self.plant, sensors, sysid=cfg.sysid)
@@ -711,3 +712,54 @@ def test_a_fence_uploaded_over_the_link_stops_the_mission_at_its_edge():
     assert not ss.onboard_control_sensors_health & GEOFENCE
     assert sim.of_type("MISSION_CURRENT")[-1].mission_state == 4        # PAUSED
     assert sim.ap.clock.now - t_breach >= 7.9
+
+
+# ---------------------------------------------------------------------------------------- geodesy
+
+def test_a_waypoint_1_km_away_in_lat_lon_is_flown_to_where_the_plant_and_the_vehicle_say_it_is(monkeypatch):
+    """One map (quav_wire.geodesy) for the plant, the vehicle's telemetry and its missions. A NAV_WAYPOINT
+    uploaded as lat/lon 1 km from home at bearing 60° (computed here by the spherical destination-point
+    formula, not by the module) is decoded by the vehicle into local NED and flown; then the plant's
+    HIL_GPS (from the truth) and the vehicle's GLOBAL_POSITION_INT and GPS_RAW_INT (from its estimate)
+    each put the vehicle at that lat/lon within one unit of the 1e-7 deg encoding. Measured: 0 units;
+    before the one map, HIL_GPS (flat map) was (+6, -10) units off in (lat, lon) and the telemetry (flat,
+    6378 km) (-45, -139), about 1 m. To stay cheap, the plant starts held 5 m short of the target (where
+    the azimuthal map puts 1 km at 60°: (500, 866) m). The robust gains: with the paper's the vehicle
+    diverges there (seen 8 s in; the likely cause: ODOMETRY's float32 positions step by 6.1e-5 m beyond
+    512 m, 128-256x coarser than at the paper mission's 2-4 m)."""
+    from quav_autopilot.control.config import load_profile
+    from quav_autopilot.link import mission_items as mi
+    from quav_autopilot.link.mission_items import MissionItem
+    from quav_wire.geodesy import EARTH_RADIUS_M
+
+    base_ctrl = controller_config
+    monkeypatch.setattr(sys.modules[__name__], "controller_config",
+                        lambda overrides=None: base_ctrl(overrides={**(overrides or {}), **load_profile("robust")}))
+    lat0, lon0, alt0 = autopilot_config().home_lla
+    dist, bearing, alt = 1000.0, math.radians(60.0), 2.0
+    d, p1 = dist / EARTH_RADIUS_M, math.radians(lat0)
+    p2 = math.asin(math.sin(p1) * math.cos(d) + math.cos(p1) * math.sin(d) * math.cos(bearing))
+    l2 = math.radians(lon0) + math.atan2(math.sin(bearing) * math.sin(d) * math.cos(p1),
+                                         math.cos(d) - math.sin(p1) * math.sin(p2))
+    target = (round(math.degrees(p2) * 1e7), round(math.degrees(l2) * 1e7))
+    near = (dist * math.cos(bearing) - 3.0, dist * math.sin(bearing) - 4.0, -alt)
+
+    sim = InProcessSitl("S1", start=near)
+    sim.prepare([MissionItem(0, mi.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mi.MAV_CMD_NAV_WAYPOINT,
+                             param4=math.nan, x=target[0], y=target[1], z=alt)])
+    sim.start()
+    sup = sim.ap.supervisor
+    assert sim.run(15.0, until=lambda: sup.mission_done), (sup.mode, sim.plant.position)
+    sim.run(3.0)                                    # held there; the 2 Hz GLOBAL_POSITION_INT follows
+    assert sim.reached() == [0] and math.dist(sim.plant.position, near) > 4.9
+    gps = []
+    while not gps:                                  # the plant's next HIL_GPS (10 Hz), of the truth
+        gps = [f.msg for f in FrameParser().feed(sim.sample()) if f.msgid == MSG_ID_HIL_GPS]
+        sim.step()
+    gpi, raw = sim.of_type("GLOBAL_POSITION_INT")[-1], sim.of_type("GPS_RAW_INT")[-1]
+    for name, m in (("HIL_GPS", gps[0]), ("GLOBAL_POSITION_INT", gpi), ("GPS_RAW_INT", raw)):
+        assert abs(m.lat - target[0]) <= 1 and abs(m.lon - target[1]) <= 1, (name, m.lat, m.lon, target)
+    assert gpi.relative_alt == pytest.approx(alt * 1000, abs=1)
+    assert gpi.alt == pytest.approx((alt0 + alt) * 1000, abs=1)
+    home = sim.of_type("HOME_POSITION")[-1]
+    assert (home.latitude, home.longitude) == (round(lat0 * 1e7), round(lon0 * 1e7))

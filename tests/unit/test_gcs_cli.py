@@ -4,7 +4,6 @@ running ~10x faster than the wall clock (no plant, a state estimate held at the 
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import threading
@@ -24,6 +23,7 @@ from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_protocol import MissionServer
 from quav_autopilot.runtime.calibration import CalibrationService
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
+from quav_wire.geodesy import global_from_ned
 from quav_wire.transport import free_port
 
 
@@ -366,9 +366,8 @@ def test_calibrate_waits_for_the_result_text_that_comes_after_the_final_ack(caps
 def fence_plan(tmp_path, half_m: float, inclusion: bool = True, name: str = "fence.plan"):
     """A QGC .plan whose geoFence is a square of +-half_m about the default home (where the fake vehicle is)."""
     from gcs_tools.plan_files import DEFAULT_HOME
-    lat, lon = DEFAULT_HOME[:2]
-    dlat, dlon = half_m / 111_195.0, half_m / (111_195.0 * math.cos(math.radians(lat)))
-    square = [[lat - dlat, lon - dlon], [lat - dlat, lon + dlon], [lat + dlat, lon + dlon], [lat + dlat, lon - dlon]]
+    square = [list(global_from_ned(n, e, DEFAULT_HOME))
+              for n, e in ((-half_m, -half_m), (-half_m, half_m), (half_m, half_m), (half_m, -half_m))]
     doc = {"fileType": "Plan", "version": 1, "mission": {"version": 2, "items": []},
            "geoFence": {"version": 2, "circles": [], "polygons": [{"inclusion": inclusion, "version": 1,
                                                                    "polygon": square}]}}
