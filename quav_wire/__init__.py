@@ -9,6 +9,7 @@ demand so the parser can also validate messages this codec does not decode.
     framing    FrameParser: bytes -> Frame records (MAVLink 2 and 1), never raises
     transport  UdpLink, TcpLink, ZenohLink: send(bytes) / recv(timeout_s) / close()
     lifetime   a started process ends with its starter (QUAV_PARENT_PID, PR_SET_PDEATHSIG)
+    geodesy    the one NED <-> lat/lon map (PX4's azimuthal equidistant projection, 6371 km sphere)
 """
 from __future__ import annotations
 
