@@ -293,6 +293,9 @@ class SensorSuite:
         # ODOMETRY and HIL_STATE_QUATERNION
         self.odometry_velocity_frame = cfg["odometry"]["velocity_frame"]
         self._gt_sched = _Schedule(cfg["ground_truth"]["rate_hz"])
+        # live faults (quav_sitl_plant.faults): unit -> SensorChannel, set by the plant's runner
+        self.channels: dict = {}
+        self._reported: dict = {}
         for unit, mode in (("accel", imu["accel_fault"]), ("gyro", imu["gyro_fault"]),
                            ("mag", mag["fault"]), ("baro", baro["fault"]), ("gps", gps["fault"]),
                            ("odometry", cfg["odometry"]["fault"])):
@@ -362,6 +365,35 @@ class SensorSuite:
         w = self._gyro
         m = self._mag
         p, palt, temp = self._baro
+        if self.channels:
+            return self._faulted(t_us * 1e-6, a, w, m, p, palt, temp, bits)
+        return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
+
+    def _faulted(self, t: float, a, w, m, p, palt, temp, bits) -> tuple:
+        """HIL_SENSOR values through the live faults' channels: a unit that is off this sample has its
+        fields_updated bits cleared (its values are the last it reported)."""
+        ch = self.channels
+        out = {}
+        for unit, value, mask in (("accel", a, ACCEL_BITS), ("gyro", w, GYRO_BITS), ("mag", m, MAG_BITS)):
+            c = ch.get(unit)
+            if c is not None and bits & mask:
+                v = c.apply(t, value)
+                if v is None:
+                    bits &= ~mask
+                    v = self._reported.get(unit, value)
+                value = v
+            out[unit] = value
+        c = ch.get("baro")
+        if c is not None and bits & BARO_BITS:
+            v = c.apply(t, (p,))
+            if v is None:
+                bits &= ~BARO_BITS
+                p, palt = self._reported.get("baro", (p, palt))
+            else:
+                p = v[0]
+                palt = isa_altitude_m(p) if p == p and p > 0.0 else p
+        self._reported.update(out, baro=(p, palt))
+        a, w, m = out["accel"], out["gyro"], out["mag"]
         return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
 
     def _imu_slow(self, x: tuple, sf: tuple) -> None:
@@ -425,6 +457,18 @@ class SensorSuite:
             ve += g(0.0, s)
             vd += g(0.0, s)
         eph, epv, sats, fix = self._gps_const
+        c = self.channels.get("gps")
+        if c is not None:
+            v = c.apply(t_us * 1e-6, (n, e, d))
+            if v is None:
+                return None
+            n, e, d = (x if x == x else 0.0 for x in v)     # NaN garbage: lat/lon are integers
+            jn, je, jd = c.jump
+            n, e, d = n + jn, e + je, d + jd
+            if c.degrade is not None:
+                fix, sats = min(fix, c.degrade[0]), min(sats, c.degrade[1])
+            if c.fix_lost:
+                fix, sats = 0, 0
         vel = math.hypot(vn, ve)
         vel_cm = _clamp_int(vel * 100.0, 0, 65534)
         if vel_cm == 0:

@@ -126,3 +126,42 @@ def test_a_loss_on_every_rotor_of_a_lagging_vehicle_is_that_vehicle_with_weaker_
     run(a, pf, 200, cmd)
     b.steps(cmd, 200)
     assert a.state == pytest.approx(b.state, rel=1e-12, abs=1e-12)
+
+
+# ---------------------------------------------------------------------- sensor faults in the sensor suite
+
+def _sensors(*faults):
+    from quav_sitl_plant.sensors import SensorSuite, sensor_config
+    quiet = {"imu": {"accel_noise": 0.0, "gyro_noise": 0.0, "accel_bias": [0, 0, 0], "gyro_bias": [0, 0, 0]},
+             "mag": {"noise": 0.0}, "baro": {"noise_hpa": 0.0}, "gps": {"pos_noise_m": 0.0, "alt_noise_m": 0.0,
+                                                                        "vel_noise_ms": 0.0}}
+    suite = SensorSuite(sensor_config(quiet))
+    sch = FaultSchedule([parse_fault(f) for f in faults])
+    sch.advance(0.0, 0.0)
+    suite.channels = sch.sensors
+    return suite
+
+
+X = (0.0, 0.0, -5.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.03)
+SF = (0.0, 0.0, -9.81)
+
+
+def test_imu_and_baro_faults_change_the_hil_sensor_values_and_flags():
+    clean = _sensors().hil_sensor(0, X, SF)
+    s = _sensors({"kind": "sensor_bias", "target": "accel", "params": {"bias": [0.5, 0, 0]}},
+                 {"kind": "sensor_off", "target": "gyro"},
+                 {"kind": "sensor_bias", "target": "baro", "params": {"bias": [-2.0, 0, 0]}})
+    v = s.hil_sensor(0, X, SF)
+    assert v[0] == pytest.approx(clean[0] + 0.5) and v[1:3] == clean[1:3]
+    assert v[13] & 0x038 == 0 and clean[13] & 0x038 == 0x038          # gyro fields not updated
+    assert v[9] == pytest.approx(clean[9] - 2.0) and v[11] > clean[11]  # lower pressure: higher altitude
+
+
+def test_gps_faults_jump_degrade_lose_the_fix_or_silence_it():
+    clean = _sensors().gps(0, X)
+    jumped = _sensors({"kind": "gps_jump", "params": {"offset_ned": [111.0, 0.0, 0.0]}}).gps(0, X)
+    assert jumped[1] - clean[1] == pytest.approx(111.0 / 6371000.0 * 180 / math.pi * 1e7, abs=1)
+    degraded = _sensors({"kind": "gps_degrade", "params": {"fix_type": 2, "satellites": 4}}).gps(0, X)
+    assert (degraded[0], degraded[-1]) == (2, 4)
+    assert _sensors({"kind": "gps_fix_loss"}).gps(0, X)[0] == 0
+    assert _sensors({"kind": "sensor_off", "target": "gps"}).gps(0, X) is None
