@@ -293,7 +293,7 @@ def _timeout(args, kind: str) -> float:
 def _run_online(args) -> int:
     from . import commands as c
     from .mission_files import format_of, items_to_text, mission_items
-    from quav_autopilot.link import modes
+    from quav_autopilot.api import modes
 
     # everything that can be checked without the vehicle, first
     items = mode = None
@@ -460,7 +460,7 @@ def _param(v, args) -> None:
 
 def _read_param_file(path: str) -> dict[str, float]:
     """The vehicle's own parameter-file reader (MAVProxy, QGC or our format); errors name file and line."""
-    from quav_autopilot.params.store import ParamFileError, read_param_file
+    from quav_autopilot.api import ParamFileError, read_param_file
 
     try:
         out = {name: value for _, name, value in read_param_file(path)}

@@ -17,9 +17,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from quav_autopilot.link import modes
-from quav_autopilot.link.mission_items import MissionItem
-from quav_autopilot.runtime.supervisor import Mode
+from quav_autopilot.api import MissionItem, Mode, modes
 
 from .connection import CommandFailed, LinkLost, VehicleConnection
 

@@ -15,8 +15,7 @@ from typing import Callable, Iterable
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from quav_autopilot.link.mission_items import MissionItem  # noqa: E402
-from quav_autopilot.link.modes import Mode, encode as encode_mode  # noqa: E402
+from quav_autopilot.api import MissionItem, Mode, modes  # noqa: E402
 
 from quav_wire.codec import pymavlink_crc_table  # noqa: E402
 from quav_wire.framing import FrameParser  # noqa: E402
@@ -209,7 +208,7 @@ class VehicleConnection:
                            float("nan") if altitude is None else altitude), "takeoff")
 
     def set_mode(self, mode: Mode) -> None:
-        base, custom = encode_mode(mode)
+        base, custom = modes.encode(mode)
         main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
         self._require(176, (float(base), float(main), float(sub)), f"mode {mode.name}")
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from quav_autopilot.link import mission_items as mi
-from quav_autopilot.link.mission_items import MissionItem, MissionItemError
+from quav_autopilot.api import MissionItem, MissionItemError
+from quav_autopilot.api import mission_items as mi
 
 Peer = tuple[int, int]
 

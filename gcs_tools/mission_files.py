@@ -53,13 +53,15 @@ from pathlib import Path
 from typing import Any
 
 from quav_config import ConfigError, Field, parse
-from quav_autopilot.guidance.mission import MIN_DURATION, load_mission, paper_mission
-from quav_autopilot.link import mission_items as mi
-from quav_autopilot.link.mission_encoding import (
-    ANGLE_SCALE, AXIS_CODES, AXIS_NUMBERS, DEG_E7, LINE_ABSOLUTE, LINE_RELATIVE,
-    MAV_CMD_QUAV_HELIX, MAV_CMD_QUAV_LINE, POSITION_SCALE, check_item, items_from_mission,
-    mission_from_items)
-from quav_autopilot.link.mission_items import MissionItem
+from quav_autopilot.api import (
+    ANGLE_SCALE, AXIS_CODES, AXIS_NUMBERS, LINE_ABSOLUTE, LINE_RELATIVE, MAV_CMD_QUAV_HELIX,
+    MAV_CMD_QUAV_LINE, MIN_DURATION, POSITION_SCALE, MissionItem, check_item, items_from_mission,
+    load_mission, mission_from_items, paper_mission)
+from quav_autopilot.api import DEG_E7
+from quav_autopilot.api import mission_items as mi
+
+from .mission_errors import MissionFileError, item_error
+from .plan_files import items_to_plan, plan_to_items
 
 WPL_HEADER = "QGC WPL 110"
 
@@ -68,20 +70,6 @@ LOCATION_COMMANDS = frozenset({mi.MAV_CMD_NAV_WAYPOINT, mi.MAV_CMD_NAV_LOITER_TI
                                mi.MAV_CMD_NAV_LAND, mi.MAV_CMD_NAV_TAKEOFF})
 
 FORMATS = ("wpl", "json", "plan")
-
-
-class MissionFileError(ConfigError):
-    """A mission file (or item list) that cannot be read or written.
-
-    source: the file; field: where (``line 4 (item 2).param1`` or ``item[2].duration``);
-    line / item: the 1-based WPL line and 0-based item index when known.
-    """
-
-    def __init__(self, source: str, field: str, problem: str, *, line: int | None = None,
-                 item: int | None = None):
-        super().__init__(source, field, problem)
-        self.line = line
-        self.item = item
 
 
 # ---- QGC WPL 110 ------------------------------------------------------------------------------
@@ -101,18 +89,13 @@ def location_text(value: int) -> str:
     raise AssertionError(f"no double truncates back to {value}")  # cannot happen for int32
 
 
-def _item_error(source: str, i: int, problem, line: int | None = None) -> MissionFileError:
-    where = f"line {line} (item {i})" if line is not None else f"item[{i}]"
-    return MissionFileError(source, f"{where}.{problem.field}", problem.text, line=line, item=i)
-
-
 def items_to_wpl(items: Sequence[MissionItem], source: str = "") -> str:
     """QGC WPL 110 text of `items` (renumbered 0..n-1 in order)."""
     out = [WPL_HEADER]
     for i, it in enumerate(items):
         problem = check_item(it)
         if problem is not None:
-            raise _item_error(source, i, problem)
+            raise item_error(source, i, problem)
         if it.command in LOCATION_COMMANDS:
             x, y = location_text(it.x), location_text(it.y)
         else:
@@ -177,7 +160,7 @@ def wpl_to_items(text: str, source: str = "") -> list[MissionItem]:
                            x=xy["x"], y=xy["y"], z=v["z"])
         problem = check_item(item)
         if problem is not None:
-            raise _item_error(source, i, problem, lineno)
+            raise item_error(source, i, problem, lineno)
         items.append(item)
     return items
 
@@ -312,7 +295,7 @@ def items_to_json_data(items: Sequence[MissionItem], source: str = "") -> list[d
     for i, it in enumerate(items):
         problem = check_item(it)
         if problem is not None:
-            raise _item_error(source, i, problem)
+            raise item_error(source, i, problem)
         out.append(item_to_json(it))
     return out
 
@@ -455,7 +438,6 @@ def items_to_text(items: Sequence[MissionItem], fmt: str, source: str = "") -> s
     if fmt == "json":
         return items_to_json(items, source)
     if fmt == "plan":
-        from .plan_files import items_to_plan
         return items_to_plan(items, source=source)
     raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
 
@@ -466,7 +448,6 @@ def text_to_items(text: str, fmt: str, source: str = "") -> list[MissionItem]:
     if fmt == "json":
         return json_to_items(text, source)
     if fmt == "plan":
-        from .plan_files import plan_to_items
         return plan_to_items(text, source)
     raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
 

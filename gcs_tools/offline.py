@@ -16,15 +16,11 @@ from typing import Any, Callable, Mapping
 
 from quav_config.outcomes import OutcomeMonitor, RunOutcome
 
-from quav_autopilot.control.cascade import FlightController
-from quav_autopilot.control.config import ControllerConfig, controller_config
-from quav_autopilot.estimation.state import VehicleState
-from quav_autopilot.guidance import Mission, paper_mission
+from quav_autopilot.api import (ControllerConfig, FlightController, Mission, TrackingStats, VehicleState,
+                                controller_config, paper_mission)
 from quav_sitl_plant.dynamics import Plant
 from quav_sitl_plant.scenario import Scenario, load_scenario
 from quav_sitl_plant.vehicle import VehicleParams, load_vehicle
-
-from quav_autopilot.telemetry.tracking_stats import TrackingStats
 
 
 @dataclass
@@ -115,7 +111,7 @@ class record_to:
         self.path, self.run = path, run
 
     def __enter__(self) -> StepHook:
-        from quav_autopilot.telemetry.recorder import ControlRecorder
+        from quav_autopilot.api import ControlRecorder
         from quav_sitl_plant.truth_log import TruthRecorder
         from quav_telemetry import LogWriter
 

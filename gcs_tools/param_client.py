@@ -12,7 +12,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from quav_autopilot.params.wire import bits_int, int_bits, param_set_message, value_bits
+from quav_autopilot.api import bits_int, int_bits, param_set_message, value_bits
 
 __all__ = ["ParamClient", "ParamValue", "INT32", "REAL32"]
 

@@ -20,9 +20,10 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from quav_autopilot.link import mission_items as mi
-from quav_autopilot.link.mission_encoding import check_item
-from quav_autopilot.link.mission_items import MissionItem, position_scale
+from quav_autopilot.api import MissionItem, check_item, position_scale
+from quav_autopilot.api import mission_items as mi
+
+from .mission_errors import MissionFileError, item_error
 
 __all__ = ["items_to_plan", "plan_to_items", "plan_to_fence_items", "fence_items_to_plan", "DEFAULT_HOME"]
 
@@ -30,8 +31,7 @@ DEFAULT_HOME = (47.397742, 8.545594, 488.0)      # the autopilot's default home 
 MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR = 12, 2
 
 
-def _error(source: str, field: str, text: str, item: int | None = None):
-    from .mission_files import MissionFileError
+def _error(source: str, field: str, text: str, item: int | None = None) -> MissionFileError:
     return MissionFileError(source, field, text, item=item)
 
 
@@ -41,12 +41,11 @@ def _json_num(v: float) -> float | None:
 
 def items_to_plan(items: Sequence[MissionItem], home_lla: Sequence[float] = DEFAULT_HOME,
                   source: str = "", cruise_speed: float = 1.0) -> str:
-    from .mission_files import _item_error
     out = []
     for i, it in enumerate(items):
         problem = check_item(it)
         if problem is not None:
-            raise _item_error(source, i, problem)
+            raise item_error(source, i, problem)
         scale = position_scale(it.frame)
         x = it.x / scale if scale != 1.0 else int(it.x)
         y = it.y / scale if scale != 1.0 else int(it.y)
@@ -96,7 +95,6 @@ def _read_plan(text: str, source: str) -> dict:
 
 
 def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
-    from .mission_files import _item_error
     mission = _read_plan(text, source).get("mission")
     if not isinstance(mission, dict) or not isinstance(mission.get("items"), list):
         raise _error(source, "mission.items", "missing or not a list")
@@ -127,7 +125,7 @@ def plan_to_items(text: str, source: str = "") -> list[MissionItem]:
                            y=_wire_xy(p[5], frame, source, f"{where}.params[5]", i), z=p[6])
         problem = check_item(item)
         if problem is not None:
-            raise _item_error(source, i, problem)
+            raise item_error(source, i, problem)
         items.append(item)
     return items
 

@@ -166,7 +166,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
         ap_argv += ["--set", f"{key}={json.dumps(value)}"]
     ap_argv += list(o.autopilot_args)
 
-    from quav_autopilot.guidance import paper_mission
+    from quav_autopilot.api import paper_mission
     from .mission_files import mission_items
     if o.mission is not None:
         items = mission_items(o.mission)

@@ -25,7 +25,7 @@ def _parse_set(values: list[str]) -> dict:
 def cmd_offline(args: argparse.Namespace) -> int:
     from .offline import build_run, fly, record_to
 
-    from quav_autopilot.control.config import load_profile
+    from quav_autopilot.api import load_profile
     run = build_run(args.scenario, args.inertia, {**load_profile(args.profile), **_parse_set(args.set)}, args.delay)
     started = time.perf_counter()
     if args.out:
@@ -45,7 +45,7 @@ def cmd_offline(args: argparse.Namespace) -> int:
 
 
 def cmd_paper_table(args: argparse.Namespace) -> int:
-    from quav_autopilot.control.config import load_profile
+    from quav_autopilot.api import load_profile
     from .offline import build_run, fly
     from .paper_results import markdown_table
 
