@@ -8,7 +8,7 @@ import math
 import pytest
 
 from gcs_tools.offline import build_run, fly
-from gcs_tools.paper_results import compare
+from gcs_tools.paper_results import compare, paper_results
 
 _cache: dict = {}
 
@@ -72,6 +72,16 @@ def test_without_feedback_the_disturbance_lingers():
     s5, _ = flown("S5")
     assert s4["after_2s_peak"]["pos"][2] > 5.0 * s5["after_2s_peak"]["pos"][2]
     assert s4["after_2s_peak"]["att"][0] > 10.0 * s5["after_2s_peak"]["att"][0]
+
+
+def test_table_inertia_gives_ten_times_the_published_pitch_error():
+    """Why the published results used Iy = 7.5e-2, not Table IV's 7.5e-3 (docs/paper_notes.md §1): under
+    S4's torque the as-simulated set gives the published pitch peak, Table IV's about ten times it."""
+    published = paper_results()["S4"]["att"][1]
+    as_simulated = fly(build_run("S4", "as-simulated"), duration=2.0)["peak"]["att"][1]
+    table = fly(build_run("S4", "table"), duration=2.0)["peak"]["att"][1]
+    assert as_simulated == pytest.approx(published, rel=0.05)
+    assert 8.0 < table / published < 12.0
 
 
 def test_summary_shape():
