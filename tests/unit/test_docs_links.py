@@ -3,10 +3,11 @@ ARCHITECTURE.md and docs/*.md (an inline code span or a link target) exists, and
 citation names a function or class (``Class.method`` too) defined in that file.
 
 A code span counts as a path when it starts with one of the repository's top-level entries
-(``quav_autopilot/...``, ``docs/...``, ``Makefile``) or looks like a file (``control/ismc.py``: then it
-may also be relative to a package, as the README writes ``guidance/geofence.py``, and a bare file name
-may be anywhere in the tree). A command's script is its first word. Fenced code blocks are commands and
-output, not citations, and are skipped.
+(``quav_autopilot/...``, ``docs/...``, ``Makefile``) or looks like a source or data file (.py, .toml,
+.md, .png, .xml, .sh; a bare ``summary.json`` is what a run writes): then it may also be relative to a
+package, as the README writes ``guidance/geofence.py``, and a bare file name may be anywhere in the
+tree. A command's script is its first word. Fenced code blocks are commands and output, not citations,
+and are skipped.
 """
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ PACKAGES = ("quav_autopilot", "quav_sitl_plant", "quav_wire", "quav_config", "qu
 TOP_LEVEL = (*PACKAGES, "tests", "benchmarks", "scripts", "docs", "Makefile", "README.md", "ARCHITECTURE.md",
              "pyproject.toml")
 PLACEHOLDERS = ("DIR", "FILE", "NAME", "PATH")       # DIR/summary.json, FILE.plan: the reader's own
-FILE_LIKE = re.compile(r"[\w.-]+(/[\w.-]+)*\.(py|toml|md|png|json|xml|sh|txt)")
+#: a source or data file of ours; .json, .txt, .mcap outside the tree's folders are what a run writes
+FILE_LIKE = re.compile(r"[\w.-]+(/[\w.-]+)*\.(py|toml|md|png|xml|sh)")
 CITATION = re.compile(r"(?P<path>[\w./-]+\.py):(?P<name>[A-Za-z_][\w.]*)")
 FENCE = re.compile(r"^(```|~~~).*?^\1", re.S | re.M)
 SPAN = re.compile(r"`([^`\n]+)`")
@@ -104,7 +106,8 @@ def test_the_checker_finds_missing_files_and_undefined_names(tmp_path):
                    "`quav_wire/codec.py:parse`, `quav_wire/codec.py:LIMIT`, `quav_wire/codec.py:Codec.decode`,\n"
                    "`control/ismc.py`, [notes](../README.md), [site](https://example.org/x.md),\n"
                    "`runs/s5`, `/autopilot/estimate`, `--profile paper`, `benchmarks/bench.py --fast`,\n"
-                   "`DIR/summary.json`, `FILE.plan`, `codec.py`, `gone.toml`, `CHANGES.md`.\n"
+                   "`DIR/summary.json`, `FILE.plan`, `codec.py`, `gone.toml`, `CHANGES.md`, `summary.json`,\n"
+                   "`tests/data/gone.json`.\n"
                    "```\nquav_wire/missing.py\n```\n")
     assert problems(doc, tmp_path) == [
         "notes.md: `docs/paper_notes.md`: no such file in the repository",
@@ -113,6 +116,7 @@ def test_the_checker_finds_missing_files_and_undefined_names(tmp_path):
         "notes.md: `benchmarks/bench.py`: no such file in the repository",
         "notes.md: `gone.toml`: no such file in the repository",
         "notes.md: `CHANGES.md`: no such file in the repository",
+        "notes.md: `tests/data/gone.json`: no such file in the repository",
         "notes.md: `../README.md`: no such file in the repository",
     ]
 
