@@ -4,6 +4,10 @@ The very classes the two-process SITL runs (FlightController, Mission, Plant), s
 the control rate with a zero-order hold of the rotor commands, as lockstep SITL does. Optionally
 `actuation_delay` whole steps of extra latency (the paper's published runs had one).
 
+Physical faults of the scenario's timeline (rotors, wrenches, wind, payload: quav_sitl_plant.faults)
+act on the plant as in the plant process; sensor and link faults need the two-process SITL (here the
+controller reads the plant's state directly).
+
 The plant's state is the truth here: an OutcomeMonitor (quav_config.outcomes) judges it every step
 against the mission's reference, and the run ends at the first outcome that trips (lost, over-speed,
 non-finite, ground impact); the summary's "outcome" says which, or "completed".
@@ -19,6 +23,8 @@ from quav_config.outcomes import OutcomeMonitor, RunOutcome
 from quav_autopilot.api import (ControllerConfig, FlightController, Mission, TrackingStats, VehicleState,
                                 controller_config, paper_mission)
 from quav_sitl_plant.dynamics import Plant
+from quav_sitl_plant.faults import FaultSchedule
+from quav_sitl_plant.faults.apply import PlantFaults
 from quav_sitl_plant.scenario import Scenario, load_scenario
 from quav_sitl_plant.vehicle import VehicleParams, load_vehicle
 
@@ -33,6 +39,7 @@ class OfflineRun:
     vehicle: VehicleParams
     mission: Mission
     actuation_delay: int = 0
+    seed: int = 0                  # of the faults' random streams (gusts)
 
 
 def build_run(scenario: str | Scenario = "S1", inertia: str = "as-simulated",
@@ -68,6 +75,8 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
     outer, inner = ctrl.outer, ctrl.inner
     monitor = OutcomeMonitor(run.scenario.outcome, run.vehicle.omega_max)
     judge, judge_cmd = monitor.step, monitor.command
+    physical = [f for f in run.scenario.faults if f.group in ("rotor", "wrench")]
+    faults = PlantFaults(FaultSchedule(physical, seed=run.seed, dt=plant.dt), run.vehicle) if physical else None
     k = 0
     for k in range(steps):
         t = k * dt
@@ -86,6 +95,8 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
         if delay is not None:
             delay.append(omega)
             omega = delay.popleft()
+        if faults is not None:
+            faults.before_step(plant)
         plant.step(omega)
     else:
         k = steps
