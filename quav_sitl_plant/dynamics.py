@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+from .rotation import to_body
 from .rotors import RotorModel
 from .vehicle import VehicleParams
 from .wrench import NO_WRENCH, ExternalWrench
@@ -712,11 +713,8 @@ class Plant:
         R^T (a - g e3). Hover: (0, 0, -g); free fall: (0, 0, 0); resting or held: -g R^T e3."""
         ax, ay, az = self.acceleration
         az -= self._g
-        _, _, _, _, _, _, w, x, y, z, _, _, _ = self._x
-        # R^T a
-        return ((1.0 - 2.0 * (y * y + z * z)) * ax + 2.0 * (x * y + w * z) * ay + 2.0 * (x * z - w * y) * az,
-                2.0 * (x * y - w * z) * ax + (1.0 - 2.0 * (x * x + z * z)) * ay + 2.0 * (y * z + w * x) * az,
-                2.0 * (x * z + w * y) * ax + 2.0 * (y * z - w * x) * ay + (1.0 - 2.0 * (x * x + y * y)) * az)
+        x = self._x
+        return to_body(x[6], x[7], x[8], x[9], ax, ay, az)
 
     def __repr__(self) -> str:
         return (f"Plant(t={self.t:.6f}, p={self.position}, held={self._held}, "

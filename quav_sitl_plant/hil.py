@@ -66,6 +66,7 @@ from quav_wire.codec import (COVARIANCE_UNKNOWN, MSG_ID_HEARTBEAT, MSG_ID_HIL_AC
 from quav_wire.framing import FrameParser
 
 from .dynamics import Plant
+from .rotation import to_body
 from .sensors import SensorSuite, _clamp_int as _clamp, specific_force_body
 
 __all__ = ["HilLink", "HilCounters", "PLANT_COMPID", "MAV_MODE_FLAG_SAFETY_ARMED",
@@ -169,7 +170,7 @@ class HilLink:
         out = enc.hil_sensor(t_us, *hs, 0)
         if self.sensors.odometry_on:
             if self._body_vel:
-                vx, vy, vz = _rotate_to_body(x, x[3], x[4], x[5])
+                vx, vy, vz = to_body(x[6], x[7], x[8], x[9], x[3], x[4], x[5])
             else:
                 vx, vy, vz = x[3], x[4], x[5]
             out += enc.odometry(t_us, MAV_FRAME_LOCAL_NED, self._child, x[0], x[1], x[2], x[6:10],
@@ -265,10 +266,6 @@ class HilLink:
         """The rotor command [rad/s] the next step applies (zero while disarmed)."""
         return self.omega_wire if self.armed else _ZERO4
 
-    @property
-    def release_due(self) -> bool:
-        return self.plant.held and self.armed and self.auto_enabled
-
     def advance(self) -> bool:
         """Release rule, then one plant step under the held command. True if it released."""
         p = self.plant
@@ -296,13 +293,6 @@ class HilLink:
         return {"received": received, "dropped": dropped,
                 "notes": {"time_ahead": c.time_ahead, "seq_lost": ps.seq_lost,
                           "encode_fallback": c.encode_fallback}}
-
-
-def _rotate_to_body(x: tuple, a: float, b: float, c: float) -> tuple[float, float, float]:
-    w, qx, qy, qz = x[6], x[7], x[8], x[9]
-    return ((1.0 - 2.0 * (qy * qy + qz * qz)) * a + 2.0 * (qx * qy + w * qz) * b + 2.0 * (qx * qz - w * qy) * c,
-            2.0 * (qx * qy - w * qz) * a + (1.0 - 2.0 * (qx * qx + qz * qz)) * b + 2.0 * (qy * qz + w * qx) * c,
-            2.0 * (qx * qz + w * qy) * a + 2.0 * (qy * qz - w * qx) * b + (1.0 - 2.0 * (qx * qx + qy * qy)) * c)
 
 
 def _finite(values: tuple) -> tuple:

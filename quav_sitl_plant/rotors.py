@@ -152,8 +152,3 @@ class RotorModel:
         """Four wire commands → four rotor speeds [rad/s]."""
         m = self.omega_max
         return tuple(omega_from_command(x, m) for x in u)  # type: ignore[return-value]
-
-    def commands_from_omegas(self, omega: Sequence[float]) -> Vec4:
-        """Four rotor speeds [rad/s] → four wire commands in [0, 1]."""
-        m = self.omega_max
-        return tuple(command_from_omega(x, m) for x in omega)  # type: ignore[return-value]

@@ -49,6 +49,8 @@ from typing import Any, Mapping
 
 from quav_config import ConfigError, Field, load_toml, parse
 
+from .rotation import to_body
+
 __all__ = [
     "SENSOR_SCHEMA", "SensorConfig", "SensorSuite", "sensor_config", "load_sensor_config",
     "isa_pressure_hpa", "isa_altitude_m", "isa_temperature_c", "ned_to_geodetic",
@@ -212,10 +214,8 @@ def specific_force_body(x: tuple, rotor_speeds: tuple, resting: bool, f_ext_worl
     fx /= mass
     fy /= mass
     fz /= mass
-    return ((1.0 - 2.0 * (qy * qy + qz * qz)) * fx + 2.0 * (qx * qy + w * qz) * fy + 2.0 * (qx * qz - w * qy) * fz,
-            2.0 * (qx * qy - w * qz) * fx + (1.0 - 2.0 * (qx * qx + qz * qz)) * fy + 2.0 * (qy * qz + w * qx) * fz,
-            2.0 * (qx * qz + w * qy) * fx + 2.0 * (qy * qz - w * qx) * fy + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz
-            + az)
+    bx, by, bz = to_body(w, qx, qy, qz, fx, fy, fz)
+    return (bx, by, bz + az)
 
 
 def _period_us(rate_hz: float) -> int:
@@ -381,11 +381,8 @@ class SensorSuite:
             self._gyro = tuple(x[10 + i] + gb[i] + (g(0.0, gn) if gn else 0.0) for i in range(3))
 
     def _mag_sample(self, x: tuple) -> tuple[float, float, float]:
-        w, qx, qy, qz = x[6], x[7], x[8], x[9]
         mx, my, mz = self._mfield
-        bx = (1.0 - 2.0 * (qy * qy + qz * qz)) * mx + 2.0 * (qx * qy + w * qz) * my + 2.0 * (qx * qz - w * qy) * mz
-        by = 2.0 * (qx * qy - w * qz) * mx + (1.0 - 2.0 * (qx * qx + qz * qz)) * my + 2.0 * (qy * qz + w * qx) * mz
-        bz = 2.0 * (qx * qz + w * qy) * mx + 2.0 * (qy * qz - w * qx) * my + (1.0 - 2.0 * (qx * qx + qy * qy)) * mz
+        bx, by, bz = to_body(x[6], x[7], x[8], x[9], mx, my, mz)
         b = self._mb
         bx += b[0]
         by += b[1]

@@ -4,8 +4,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from math import isfinite
 
-from ..control.euler_model import euler_from_quaternion, euler_rates
-
 Vec3 = tuple[float, float, float]
 
 
@@ -26,13 +24,3 @@ class VehicleState:
         return isfinite(self.t + p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + q[0] + q[1] + q[2] + q[3]
                         + w[0] + w[1] + w[2])
 
-
-class EulerView:
-    """Euler angles and Euler rates of a state, for the paper's Euler-angle controller."""
-
-    __slots__ = ("eta", "eta_dot")
-
-    def __init__(self, s: VehicleState):
-        w, x, y, z = s.q
-        self.eta = euler_from_quaternion(w, x, y, z)
-        self.eta_dot = euler_rates(self.eta[0], self.eta[1], *s.omega)
