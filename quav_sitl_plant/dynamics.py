@@ -30,6 +30,10 @@ Held (the paper's start): while ``held``, nothing moves (the pose is frozen, vel
 are zero), time advances and the rotors still follow their commands (so a released vehicle has
 spun-up motors). ``release()`` lets go; the wrench's start time counts from there by default.
 
+Reference: ``state_derivative(vehicle, state, rotor_speeds, omega_cmd, wrench)`` is the same right-hand
+side written term by term (plus the rotor lag's derivative); ``step`` unrolls it into its RK4 stages
+for speed, and tests/unit/test_plant_reference.py holds one to the other at random states.
+
 Hot path: plain floats and the math module only, no allocation beyond the new state tuples. The
 state is kept as a 13-tuple (px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz) and rotor speeds
 as a 4-tuple; ``state`` and ``rotor_speeds`` hand those tuples out without copying (immutable).
@@ -40,11 +44,12 @@ import math
 from typing import Sequence
 
 from .rotation import to_body
-from .rotors import RotorModel
+from .rotors import RotorModel, rotor_wrench
 from .vehicle import VehicleParams
-from .wrench import NO_WRENCH, ExternalWrench
+from .wrench import NO_WRENCH, ExternalWrench, body_torque_from_euler_torque_sc
 
-__all__ = ["Plant", "quat_from_euler", "euler_from_quat", "INTEGRATORS"]
+__all__ = ["Plant", "quat_from_euler", "euler_from_quat", "INTEGRATORS", "state_derivative", "rotation_matrix",
+           "quat_multiply"]
 
 INTEGRATORS = ("rk4", "euler")
 
@@ -76,6 +81,78 @@ def euler_from_quat(q: Sequence[float]) -> Vec3:
     return (math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
             math.asin(s),
             math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+# ---------------------------------------------------------------------- reference derivative
+# The equations of the module doc written as plainly as possible, one line per physical term.
+# Not used on the hot path: Plant.step unrolls the same right-hand side into its RK4 stages, and
+# tests/unit/test_plant_dynamics.py holds the two together step for step.
+
+
+def quat_multiply(p: Sequence[float], q: Sequence[float]) -> Vec4:
+    """Hamilton product p ⊗ q of quaternions (w, x, y, z)."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw)
+
+
+def rotation_matrix(q: Sequence[float]) -> tuple[Vec3, Vec3, Vec3]:
+    """R(q) body→NED (rows), in the homogeneous form (|q|^2 R for a non-unit q, as an RK4 stage has)."""
+    w, x, y, z = q
+    return ((w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+            (2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x)),
+            (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z))
+
+
+def _euler_torque_in_body(tau_e: Sequence[float], R: tuple[Vec3, Vec3, Vec3]) -> Vec3:
+    """Q(eta)^-T tau_e with theta and phi read off R's third row (-sθ, sφ cθ, cφ cθ)."""
+    _, r32, r33 = R[2]
+    ct = math.sqrt(max(r32 * r32 + r33 * r33, _COS_MIN2))   # cos theta, limited at gimbal lock
+    return body_torque_from_euler_torque_sc(tau_e, r32 / ct, r33 / ct, -R[2][0], ct)
+
+
+def state_derivative(vehicle: VehicleParams, state: Sequence[float], rotor_speeds: Sequence[float],
+                     omega_cmd: Sequence[float] | None = None, wrench: ExternalWrench = NO_WRENCH
+                     ) -> tuple[tuple[float, ...], Vec4 | None]:
+    """(x_dot, rotor_dot) of the free rigid body (no ground, not held) with the wrench acting.
+
+    state: the Plant's 13-tuple (p, v, q, omega); rotor_speeds [rad/s]; omega_cmd: the clamped
+    command the rotors lag towards. x_dot = (p_dot, v_dot, q_dot, omega_dot); rotor_dot =
+    (omega_cmd - rotor_speeds) / motor_tau, or None when the model has no lag (speed = command).
+    """
+    v = vehicle
+    p_dot = tuple(state[3:6])
+    q = state[6:10]
+    omega = state[10:13]
+    R = rotation_matrix(q)
+    thrust, *tau_rotors = rotor_wrench(*rotor_speeds, v.c_t, v.c_q, v.arm)
+
+    # m v_dot = m g e3 + R (0, 0, -T) + f_e
+    thrust_world = tuple(R[i][2] * -thrust for i in range(3))
+    gravity = (0.0, 0.0, v.g)
+    v_dot = tuple(gravity[i] + (thrust_world[i] + wrench.force_world[i]) / v.mass for i in range(3))
+
+    # q_dot = 1/2 q ⊗ (0, omega)
+    q_dot = tuple(0.5 * c for c in quat_multiply(q, (0.0, *omega)))
+
+    # I omega_dot = tau_rotors + tau_body_ext + Q^-T tau_e - omega × I omega
+    inertia = v.inertia
+    tau_e = _euler_torque_in_body(wrench.torque_euler, R)
+    tau = tuple(tau_rotors[i] + wrench.torque_body[i] + tau_e[i] for i in range(3))
+    gyro = _cross(omega, tuple(inertia[i] * omega[i] for i in range(3)))
+    omega_dot = tuple((tau[i] - gyro[i]) / inertia[i] for i in range(3))
+
+    rotor_dot = None
+    if v.motor_tau > 0.0 and omega_cmd is not None:
+        rotor_dot = tuple((c - r) / v.motor_tau for c, r in zip(omega_cmd, rotor_speeds))
+    return p_dot + v_dot + q_dot + omega_dot, rotor_dot
+
+
+def _cross(a: Sequence[float], b: Sequence[float]) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def _vec(value: Sequence[float], n: int, name: str) -> tuple[float, ...]:

@@ -27,8 +27,8 @@ from typing import Any, Mapping, Sequence
 
 from quav_config import ConfigError, Field, parse
 
-__all__ = ["ExternalWrench", "NO_WRENCH", "body_torque_from_euler_torque", "euler_rate_matrix",
-           "wrench_from_table", "WRENCH_SCHEMA"]
+__all__ = ["ExternalWrench", "NO_WRENCH", "body_torque_from_euler_torque", "body_torque_from_euler_torque_sc",
+           "euler_rate_matrix", "wrench_from_table", "WRENCH_SCHEMA"]
 
 Vec3 = tuple[float, float, float]
 
@@ -100,9 +100,12 @@ def euler_rate_matrix(phi: float, theta: float) -> tuple[Vec3, Vec3, Vec3]:
 
 def body_torque_from_euler_torque(tau_e: Sequence[float], phi: float, theta: float) -> Vec3:
     """Equivalent body torque Q(eta)^-T tau_e [N m] of the generalised torque tau_e."""
+    return body_torque_from_euler_torque_sc(tau_e, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta))
+
+
+def body_torque_from_euler_torque_sc(tau_e: Sequence[float], sp: float, cp: float, st: float, ct: float) -> Vec3:
+    """Q(eta)^-T tau_e from sin/cos of phi (sp, cp) and theta (st, ct), as read off a rotation matrix."""
     e1, e2, e3 = tau_e
-    sp, cp = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
     # Q^T = [[1, 0, 0], [0, cφ, -sφ], [-sθ, cθ sφ, cθ cφ]]; solve Q^T tau = tau_e.
     r = (e3 + st * e1) / ct
     return (e1, cp * e2 + sp * r, -sp * e2 + cp * r)
