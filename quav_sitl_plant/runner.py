@@ -243,6 +243,7 @@ class Runner:
         self._timing_ch = None
         self.feed_errors = 0
         self.last_feed_error: str | None = None
+        self._peer = None
 
     # ------------------------------------------------------------------ helpers
 
@@ -250,14 +251,18 @@ class Runner:
 
     def _feed(self, raw: bytes, source, awaiting_us: int | None) -> bool:
         """hil.feed, never raising: a datagram whose handling raised is counted, logged and dropped."""
+        hil = self.hil
         try:
-            return self.hil.feed(raw, source, awaiting_us)
+            got = hil.feed(raw, source, awaiting_us)
         except Exception as exc:
             self.feed_errors += 1
             self.last_feed_error = repr(exc)
             if self.feed_errors <= self._LOGGED_FEED_ERRORS:
                 self._event("feed_error", error=repr(exc), count=self.feed_errors)
-            return False
+            got = False
+        if hil.peer != self._peer:          # UDP: replies go where the autopilot's valid messages came from
+            self._peer = self.link.peer = hil.peer
+        return got
 
     def _say(self, text: str) -> None:
         print(f"quav-plant: {text}", file=self.err, flush=True)
@@ -373,7 +378,7 @@ class Runner:
         t_start = pc()
         last_heard = t_start
         heard = hil.valid_messages
-        sent = link.send(data, hil.peer)
+        sent = link.send(data)
         last_send = pc()
         while True:
             if self.stop_signal is not None:
@@ -385,7 +390,7 @@ class Runner:
             raw = link.recv(min(0.01, cfg.resend_s))
             if raw is not None:
                 peer_before = hil.peer
-                got = self._feed(raw, link.source, 0)
+                got = self._feed(raw, link.last_source, 0)
                 if hil.valid_messages != heard:
                     heard = hil.valid_messages
                     last_heard = pc()
@@ -400,11 +405,11 @@ class Runner:
                                     "HIL_ACTUATOR_CONTROLS lacks the LOCKSTEP flag")
                     return None
                 if hil.peer != peer_before and hil.peer is not None:
-                    sent = link.send(data, hil.peer)   # the kick told us where to send: at once
+                    sent = link.send(data)   # the kick told us where to send: at once
                     last_send = pc()
                     continue
             if pc() - last_send >= cfg.resend_s:
-                if link.send(data, hil.peer):
+                if link.send(data):
                     if sent:
                         self.resent += 1
                     sent = True
@@ -461,10 +466,10 @@ class Runner:
                 else:
                     late_append(-d * 1e6)
                 t_s = pc()
-                send(data, hil.peer)
+                send(data)
                 t_b = pc()
             else:
-                send(data, hil.peer)
+                send(data)
                 t_s = t_w
                 t_b = pc()
             send_append((t_b - t_s) * 1e6)
@@ -481,7 +486,7 @@ class Runner:
                 raw = recv(0.05)
                 if raw is not None:
                     t_a = pc()
-                    got = feed(raw, link.source, t_us)
+                    got = feed(raw, link.last_source, t_us)
                     if hil.valid_messages != heard:
                         heard = hil.valid_messages
                         last_heard = t_a
@@ -544,7 +549,7 @@ class Runner:
                 elif -d * 1e6 > self._timing_late:
                     self._timing_late = -d * 1e6
             t_send = pc()
-            send(data, hil.peer)
+            send(data)
             if last_send is not None:
                 p = (t_send - last_send) * 1e6
                 period_append(p)
@@ -566,7 +571,7 @@ class Runner:
                 raw = recv(0.0)
                 if raw is None:
                     break
-                feed(raw, link.source, None)
+                feed(raw, link.last_source, None)
             if hil.valid_messages != heard:
                 heard = hil.valid_messages
                 last_heard = pc()

@@ -7,9 +7,14 @@ One small interface, implemented by UdpLink, TcpLink and ZenohLink:
                                             # None after timeout_s (0 = poll, None = wait forever)
     link.close(); with link: ...; link.stats (LinkStats: sent, received, bytes_sent, ...)
     link.wait_connected(timeout_s) -> bool  # a peer is known / connected / matched
+    link.stream                             # True: a byte stream (TCP), else datagrams
+    link.last_source                        # UDP: where the last datagram came from; else None
+    link.describe                           # one line for logs: "udp 127.0.0.1:14600", ...
 
 Datagram links (UDP, Zenoh) return one datagram/sample per recv (several MAVLink frames may be in
-it); TcpLink returns whatever bytes arrived (feed them to a stream-mode FrameParser). recv waits on
+it); TcpLink returns whatever bytes arrived (feed them to a stream-mode FrameParser). Both ends use
+these classes: the autopilot connects (UDP to a fixed remote, TCP connecting, Zenoh connecting), the
+plant listens (UDP with its peer chosen by the HIL protocol, TCP listening, Zenoh listening). recv waits on
 wall time: that is I/O; the simulation itself advances in lockstep on simulated time.
 
 Loopback only: every address (and Zenoh endpoint) must be a loopback literal or "localhost";
@@ -101,6 +106,8 @@ def free_port(kind: str = "udp") -> int:
 
 class _Link:
     stats: LinkStats
+    stream = False
+    last_source = None
 
     def __enter__(self):
         return self
@@ -148,7 +155,10 @@ class UdpLink(_Link):
     """A UDP socket bound to a loopback `local` address.
 
     remote=None: replies go to the source of the last received datagram (PX4 `-u`): send() before
-    the first datagram arrives returns False. remote=(host, port): always send there. The socket is
+    the first datagram arrives returns False. remote=(host, port): always send there.
+    follow_source=False (with remote=None): send() goes to ``peer``, which only the owner sets
+    (the plant points it at the source of the autopilot's *valid* messages, so a stray datagram
+    from elsewhere cannot steal the link). The socket is
     non-blocking (fileno() can go into a selector); recv(timeout) polls it. Socket buffers are
     asked for `buffer_bytes` (the kernel caps them at net.core.[rw]mem_max). `spin_s` > 0 makes
     recv busy-poll that long before sleeping in poll(); on this project's shared 2-vCPU machines
@@ -157,7 +167,7 @@ class UdpLink(_Link):
 
     def __init__(self, local: tuple[str, int] = ("127.0.0.1", 0),
                  remote: tuple[str, int] | None = None, *, buffer_bytes: int = 4 << 20,
-                 spin_s: float = 0.0) -> None:
+                 spin_s: float = 0.0, follow_source: bool = True) -> None:
         self._sock = None
         self.spin_s = float(spin_s)
         lhost, lport = _addr(local, "local")
@@ -166,7 +176,7 @@ class UdpLink(_Link):
         sock = udp_socket(lhost, lport, buffer_bytes)
         self._sock = sock
         self._peer = self.remote
-        self._reply_to_source = remote is None
+        self._reply_to_source = remote is None and follow_source
         self._poll = select.poll()
         self._poll.register(sock.fileno(), _POLLIN)
         self.last_source: tuple | None = None
@@ -177,8 +187,17 @@ class UdpLink(_Link):
 
     @property
     def peer(self) -> tuple | None:
-        """Where send() goes: the fixed remote, or the last datagram's source."""
+        """Where send() goes: the fixed remote, the last datagram's source, or what the owner set."""
         return self._peer
+
+    @peer.setter
+    def peer(self, address: tuple | None) -> None:
+        self._peer = address
+
+    @property
+    def describe(self) -> str:
+        host, port = self.local_address
+        return f"udp {host}:{port}"
 
     def fileno(self) -> int:
         return self._sock.fileno()
@@ -289,6 +308,8 @@ class TcpLink(_Link):
     parser's job); None on timeout or when the peer closed (then `peer_closed` is True).
     """
 
+    stream = True
+
     def __init__(self, address: tuple[str, int] = ("127.0.0.1", 4560), *, listen: bool,
                  connect_timeout_s: float = 10.0, retry_interval_s: float = 0.0005,
                  buffer_bytes: int = 1 << 20) -> None:
@@ -357,6 +378,11 @@ class TcpLink(_Link):
     @property
     def connected(self) -> bool:
         return self._sock is not None
+
+    @property
+    def describe(self) -> str:
+        host, port = self.local_address if self.listen else self.address
+        return f"tcp {host}:{port} ({'listening' if self.listen else 'connecting'})"
 
     def _try_accept(self, timeout_s: float | None) -> bool:
         srv = self._server
@@ -576,6 +602,10 @@ class ZenohLink(_Link):
                     wake.put(b"")
                 except Exception:
                     pass
+
+    @property
+    def describe(self) -> str:
+        return f"zenoh {self.endpoint} keys {self.pub_key} / {self.sub_key}"
 
     def wait_connected(self, timeout_s: float | None = None) -> bool:
         """True once a subscriber (the peer) matches our publisher."""

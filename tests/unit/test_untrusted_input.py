@@ -445,9 +445,9 @@ def test_the_lockstep_loop_survives_an_exception_in_on_hil_handle_tick_and_encod
 
 
 class ScriptedPlantLink:
-    """The plant's link (quav_sitl_plant/link.py interface) with an autopilot that answers every sample."""
+    """The plant's link (the quav_wire/transport.py interface) with an autopilot that answers every sample."""
 
-    kind, stream, describe, source = "scripted", False, "scripted", ("127.0.0.1", 1)
+    stream, describe, last_source, peer = False, "scripted", ("127.0.0.1", 1), None
 
     def __init__(self, runner):
         from quav_wire.transport import LinkStats
@@ -455,7 +455,7 @@ class ScriptedPlantLink:
         self.enc = Encoder(1, 1)
         self.owed = None
 
-    def send(self, data, peer):
+    def send(self, data):
         self.owed = self.runner.hil.time_us
         return True
 

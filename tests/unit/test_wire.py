@@ -400,6 +400,22 @@ def test_udp_link_pair_and_reply_to_source():
     assert ap.recv(0.0) is None  # closed: no exception
 
 
+def test_udp_link_with_a_peer_its_owner_chooses():
+    """follow_source=False (the plant's end): a datagram does not re-target the replies; only `peer` does."""
+    with UdpLink(("127.0.0.1", 0), follow_source=False) as sim, \
+            UdpLink(("127.0.0.1", 0), remote=None) as ap, UdpLink(("127.0.0.1", 0), remote=None) as stray:
+        assert sim.stream is False and sim.describe == f"udp 127.0.0.1:{sim.local_address[1]}"
+        assert sim.send(b"sample 0") is False and sim.stats.dropped == 1     # no peer chosen yet
+        ap.peer = sim.local_address
+        assert ap.send(b"kick") and sim.recv(1.0) == b"kick"
+        assert sim.last_source == ap.local_address and sim.peer is None      # heard, not followed
+        sim.peer = sim.last_source
+        stray.peer = sim.local_address
+        assert stray.send(b"garbage") and sim.recv(1.0) == b"garbage"
+        assert sim.last_source == stray.local_address and sim.peer == ap.local_address
+        assert sim.send(b"sample 1") and ap.recv(1.0) == b"sample 1" and stray.recv(0.05) is None
+
+
 def test_tcp_link_pair_stream_framing():
     port = free_port("tcp")
     with TcpLink(("127.0.0.1", port), listen=True) as sim:
