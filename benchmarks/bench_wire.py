@@ -1,19 +1,16 @@
-"""The wire's costs, measured in one run: quav_wire codec vs pymavlink, and lockstep ping-pong.
+"""The wire's cost between two processes: lockstep ping-pong on loopback (the codec alone: bench_codec.py).
 
 Run:  .venv/bin/python benchmarks/bench_wire.py [--rounds 3] [--exchanges 5000]
           [--zenoh-exchanges 3000] [--transports udp,zenoh,zenoh-ll] [--no-zenoh]
       (QUAV_WIRE_BENCH_SPIN_US=<µs> makes both UDP ends busy-poll that long before sleeping)
 
-1. µs per encode (frame bytes from plain values) and per decode (frame bytes -> record) for
-   HIL_SENSOR, ODOMETRY and HIL_ACTUATOR_CONTROLS: quav_wire vs pymavlink (encode+pack,
-   parse_buffer), best of several repeats, plus the codec share of one lockstep step.
-2. Two-process ping-pong on loopback, the plant's lockstep pattern: this process (plant) sends
-   HIL_SENSOR+ODOMETRY in one datagram, a child process (autopilot) answers HIL_ACTUATOR_CONTROLS.
-   Modes: "raw" (pre-built bytes, no codec: the transport floor), "quav_wire" (encode and parse on
-   both sides), "pymavlink" (same with pymavlink). Over UDP (the autopilot replies to the source,
-   PX4 -u style) and Zenoh (peer, multicast off, tcp/127.0.0.1:<free port>; "zenoh" = plain
-   transport, "zenoh-ll" = zenoh's LowLatency transport, ZenohLink's default). Bounded count; the
-   child exits on a STOP message, or by itself after 5 s without traffic; it is waited for.
+Two-process ping-pong on loopback, the plant's lockstep pattern: this process (plant) sends
+HIL_SENSOR+ODOMETRY in one datagram, a child process (autopilot) answers HIL_ACTUATOR_CONTROLS.
+Modes: "raw" (pre-built bytes, no codec: the transport floor), "quav_wire" (encode and parse on
+both sides), "pymavlink" (same with pymavlink). Over UDP (the autopilot replies to the source,
+PX4 -u style) and Zenoh (peer, multicast off, tcp/127.0.0.1:<free port>; "zenoh" = plain
+transport, "zenoh-ll" = zenoh's LowLatency transport, ZenohLink's default). Bounded count; the
+child exits on a STOP message, or by itself after 5 s without traffic; it is waited for.
 """
 from __future__ import annotations
 
@@ -22,7 +19,6 @@ import os
 import subprocess
 import sys
 import time
-import timeit
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -57,63 +53,7 @@ def ac_args(k: int) -> tuple:
 
 
 # --------------------------------------------------------------------------------------------
-# 1. codec micro-benchmarks
-# --------------------------------------------------------------------------------------------
-
-
-def best_us(fn, n: int, repeat: int = 5) -> float:
-    return min(timeit.repeat(fn, number=n, repeat=repeat)) / n * 1e6
-
-
-def codec_bench(n: int) -> None:
-    from pymavlink.dialects.v20 import common as mavlink
-
-    enc = Encoder(1, 200)
-    mav = mavlink.MAVLink(None, 1, 200)
-    rx = mavlink.MAVLink(None, 1, 1)
-    rx.robust_parsing = True
-    parser = FrameParser()
-    cases = [
-        ("HIL_SENSOR", enc.hil_sensor, mav.hil_sensor_encode, hs_args(7)),
-        ("ODOMETRY", enc.odometry, mav.odometry_encode, od_args(7)),
-        ("HIL_ACTUATOR_CONTROLS", enc.hil_actuator_controls, mav.hil_actuator_controls_encode,
-         ac_args(7)),
-    ]
-    print(f"1. codec, µs per message (best of 5 x {n}); ratio = pymavlink / quav_wire")
-    print(f"   {'message':24s} {'enc ours':>9s} {'enc pym':>9s} {'ratio':>6s}   "
-          f"{'dec ours':>9s} {'dec pym':>9s} {'ratio':>6s}")
-    totals = {}
-    for name, ours, theirs, args in cases:
-        mav.seq = enc.seq
-        frame = ours(*args)
-        assert frame == theirs(*args).pack(mav)  # byte-identical
-        e_ours = best_us(lambda: ours(*args), n)
-        e_pym = best_us(lambda: theirs(*args).pack(mav), n // 4)
-        d_ours = best_us(lambda: parser.feed(frame), n)
-        d_pym = best_us(lambda: rx.parse_buffer(frame), n // 4)
-        assert parser.feed(frame)[0].msg.time_usec == rx.parse_buffer(frame)[0].time_usec
-        totals[name] = (e_ours, e_pym, d_ours, d_pym)
-        print(f"   {name:24s} {e_ours:9.2f} {e_pym:9.2f} {e_pym / e_ours:5.1f}x   "
-              f"{d_ours:9.2f} {d_pym:9.2f} {d_pym / d_ours:5.1f}x")
-    mav.seq = enc.seq
-    dgram = enc.hil_sensor(*hs_args(8)) + enc.odometry(*od_args(8))
-    assert len(parser.feed(dgram)) == 2 and len(rx.parse_buffer(dgram)) == 2
-    dd_ours = best_us(lambda: parser.feed(dgram), n)
-    dd_pym = best_us(lambda: rx.parse_buffer(dgram), n // 4)
-    print(f"   {'HIL_SENSOR+ODOMETRY dgram':24s} {'':9s} {'':9s} {'':6s}   "
-          f"{dd_ours:9.2f} {dd_pym:9.2f} {dd_pym / dd_ours:5.1f}x")
-    print("   (decode = frame parse + CRC check + record; pymavlink = MAVLink.parse_buffer)")
-    # one lockstep step: plant encodes HIL_SENSOR+ODOMETRY, autopilot decodes the datagram,
-    # autopilot encodes HIL_ACTUATOR_CONTROLS, plant decodes it
-    hs, od, ac = totals["HIL_SENSOR"], totals["ODOMETRY"], totals["HIL_ACTUATOR_CONTROLS"]
-    step_ours = hs[0] + od[0] + dd_ours + ac[0] + ac[2]
-    step_pym = hs[1] + od[1] + dd_pym + ac[1] + ac[3]
-    print(f"   codec on one lockstep step's critical path: quav_wire {step_ours:.1f} µs, "
-          f"pymavlink {step_pym:.1f} µs ({step_pym / step_ours:.1f}x)")
-
-
-# --------------------------------------------------------------------------------------------
-# 2. two-process ping-pong
+# two-process ping-pong
 # --------------------------------------------------------------------------------------------
 
 
@@ -239,7 +179,6 @@ def main() -> None:
     ap.add_argument("--zenoh-exchanges", type=int, default=3000, help="Zenoh exchanges per run")
     ap.add_argument("--rounds", type=int, default=3,
                     help="runs per configuration, interleaved (the machine is noisy)")
-    ap.add_argument("--codec-n", type=int, default=20000)
     ap.add_argument("--no-zenoh", action="store_true")
     ap.add_argument("--transports", default="udp,zenoh,zenoh-ll",
                     help="comma-separated subset of udp,zenoh,zenoh-ll")
@@ -249,8 +188,6 @@ def main() -> None:
     if args.child:
         sys.exit(child_main(*args.child))
 
-    codec_bench(args.codec_n)
-    print()
     wanted = {t.strip() for t in args.transports.split(",")}
     if args.no_zenoh:
         wanted -= {"zenoh", "zenoh-ll"}
@@ -261,7 +198,7 @@ def main() -> None:
         configs += [("zenoh", m, args.zenoh_exchanges) for m in ("raw", "quav_wire", "pymavlink")]
     if "zenoh-ll" in wanted:
         configs += [("zenoh-ll", m, args.zenoh_exchanges) for m in ("raw", "quav_wire")]
-    print("2. two-process lockstep ping-pong: HIL_SENSOR+ODOMETRY -> HIL_ACTUATOR_CONTROLS")
+    print("two-process lockstep ping-pong: HIL_SENSOR+ODOMETRY -> HIL_ACTUATOR_CONTROLS")
     print(f"   {args.rounds} interleaved runs per configuration ({args.exchanges} UDP / "
           f"{args.zenoh_exchanges} Zenoh exchanges each; pymavlink runs half as many)")
     results: dict[tuple[str, str], list[dict]] = {(t, m): [] for t, m, _ in configs}
