@@ -2,8 +2,9 @@
 
 The file is read in one linear pass over its records (like mcap's non-seeking reader, so no
 summary section is needed): chunks are decompressed, CRC-checked and split with ``struct``
-(faster than building a record object per message), schemas, channels and metadata are parsed
-with mcap's own record classes. A file that stops early (writer killed: no footer) still gives
+(no record object per message: benchmarks/bench_codec.py splits a 30 s full-rate S5 log 9-23x
+faster than mcap's NonSeekingReader), schemas, channels and metadata are parsed with mcap's own
+record classes. A file that stops early (writer killed: no footer) still gives
 every complete chunk; it raises :class:`TruncatedLogError` (carrying the recovered ``partial``
 log) unless ``allow_truncated=True``. Missing, empty, non-MCAP or damaged files raise
 :class:`LogReadError` (a ``ValueError``) naming the file - never a raw error from the parser.

@@ -18,6 +18,11 @@ Encoding: `Encoder(sysid, compid)` keeps the sender's sequence number and has on
 taking plain floats/ints/tuples in XML field order (extensions optional, default 0), returning the
 frame as bytes. Decoding: `decode_<message>(payload)` or `decode(msgid, payload)` return NamedTuple
 records with pymavlink's field names (XML order; arrays as tuples).
+
+Why hand-written beside pymavlink: benchmarks/bench_codec.py measured one lockstep step's codec
+work (plant encode, autopilot parse and encode, plant parse) at 3.9x less time than pymavlink's
+(48 against 186 µs; encode 4.2-6.4x, parse 3.0-3.9x per message); the GCS side's other
+messages go through pymavlink.
 """
 from __future__ import annotations
 
