@@ -12,10 +12,10 @@ One small interface, implemented by UdpLink, TcpLink and ZenohLink:
     link.describe                           # one line for logs: "udp 127.0.0.1:14600", ...
 
 Datagram links (UDP, Zenoh) return one datagram/sample per recv (several MAVLink frames may be in
-it); TcpLink returns whatever bytes arrived (feed them to a stream-mode FrameParser). Both ends use
+it); TcpLink returns whatever bytes arrived (feed them to a stream-mode FrameParser). recv waits on
+wall time: that is I/O; the simulation itself advances in lockstep on simulated time. Both ends use
 these classes: the autopilot connects (UDP to a fixed remote, TCP connecting, Zenoh connecting), the
-plant listens (UDP with its peer chosen by the HIL protocol, TCP listening, Zenoh listening). recv waits on
-wall time: that is I/O; the simulation itself advances in lockstep on simulated time.
+plant listens (UDP with its peer chosen by the HIL protocol, TCP listening, Zenoh listening).
 
 Loopback only: every address (and Zenoh endpoint) must be a loopback literal or "localhost";
 anything else raises ValueError. Zenoh sessions never use the default config: peer mode, multicast
