@@ -237,13 +237,30 @@ class UdpLink(_Link):
         sock = self._sock
         if sock is None:
             return None
-        # poll first: in lockstep the reply is rarely there yet, and a failing non-blocking
+        # spinning: look at once (the reply is often there by now), then busy-poll; not spinning:
+        # poll first, since in lockstep the reply is rarely there yet and a failing non-blocking
         # recvfrom costs more (an exception) than a poll that finds data ready
+        got = None
         if self.spin_s > 0.0 and timeout_s != 0.0:
-            data, src = self._spin(sock, self.spin_s if timeout_s is None
-                                   else min(self.spin_s, timeout_s))
-            if data is not None:
-                return self._got(data, src)
+            try:
+                got = sock.recvfrom(65536)
+            except OSError:
+                got = self._spin(sock, self.spin_s if timeout_s is None else min(self.spin_s, timeout_s))
+        if got is None:
+            got = self._wait(sock, timeout_s)
+            if got is None:
+                return None
+        data, src = got
+        if self._reply_to_source:
+            self._peer = src
+        self.last_source = src
+        st = self.stats
+        st.received += 1
+        st.bytes_received += len(data)
+        return data
+
+    def _wait(self, sock: socket.socket, timeout_s: float | None):
+        """Sleep in poll() until a datagram or the timeout: (data, source) or None."""
         poll = self._poll.poll
         if timeout_s is None:
             ms = None
@@ -254,7 +271,7 @@ class UdpLink(_Link):
             try:
                 if not poll(ms):
                     return None          # timed out (EINTR is retried inside poll)
-                return self._got(*sock.recvfrom(65536))
+                return sock.recvfrom(65536)
             except BlockingIOError:      # spurious readiness: wait for the rest of the time
                 if ms is not None:
                     left = deadline - time.monotonic()
@@ -265,27 +282,20 @@ class UdpLink(_Link):
                 self.stats.errors += 1
                 return None
 
-    def _got(self, data: bytes, src) -> bytes:
-        if self._reply_to_source:
-            self._peer = src
-        self.last_source = src
-        st = self.stats
-        st.received += 1
-        st.bytes_received += len(data)
-        return data
-
     @staticmethod
     def _spin(sock: socket.socket, spin_s: float):
-        end = time.perf_counter() + spin_s
+        """Busy-poll for up to spin_s: (data, source) or None."""
         recvfrom = sock.recvfrom
-        while time.perf_counter() < end:
+        pc = time.perf_counter
+        end = pc() + spin_s
+        while pc() < end:
             try:
                 return recvfrom(65536)
             except BlockingIOError:
                 continue
             except OSError:
                 break
-        return None, None
+        return None
 
     def close(self) -> None:
         sock, self._sock = self._sock, None
