@@ -8,8 +8,8 @@ Every model samples the rigid-body truth (NED world, FRD body, quaternion (w, x,
   barometer     ISA (troposphere): p = 1013.25 (1 - 2.25577e-5 h)^5.25588 [hPa] at altitude
                 h = home_alt - z [m AMSL]; temperature = 15 - 0.0065 h + offset [°C];
                 pressure_alt [m] = the ISA altitude of the (noisy) pressure.
-  GPS           lat/lon by the flat-earth approximation about home (radius 6371000 m, PX4's
-                CONSTANTS_RADIUS_OF_EARTH): lat = lat0 + n/R, lon = lon0 + e/(R cos lat0) [rad];
+  GPS           lat/lon by quav_wire.geodesy's map about home (PX4's azimuthal equidistant
+                projection, radius 6371000 m: the one the vehicle's telemetry and missions use);
                 alt = home_alt - z [m AMSL]; NED velocity [m/s]; fix type, eph/epv [cm],
                 satellites from the configuration.
 
@@ -48,20 +48,21 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from quav_config import ConfigError, Field, load_toml, parse
+from quav_wire.geodesy import MapProjection, alt_amsl, alt_mm
+from quav_wire.ints import clamp_int as _clamp_int
 
 from .rotation import to_body
 
 __all__ = [
     "SENSOR_SCHEMA", "SensorConfig", "SensorSuite", "sensor_config", "load_sensor_config",
     "isa_pressure_hpa", "isa_altitude_m", "isa_temperature_c", "ned_to_geodetic",
-    "specific_force_body", "FAULT_MODES", "SENSOR_UNITS", "EARTH_RADIUS_M",
+    "specific_force_body", "FAULT_MODES", "SENSOR_UNITS",
 ]
 
 FAULT_MODES = ("none", "off", "stuck")
 SENSOR_UNITS = ("accel", "gyro", "mag", "baro", "gps", "odometry")
 VELOCITY_FRAMES = ("local_ned", "body_frd")
 
-EARTH_RADIUS_M = 6371000.0          # PX4 CONSTANTS_RADIUS_OF_EARTH
 ISA_P0_HPA = 1013.25
 ISA_T0_C = 15.0
 ISA_LAPSE = 0.0065                  # K/m
@@ -187,12 +188,10 @@ def isa_temperature_c(alt_m: float) -> float:
 
 def ned_to_geodetic(home: tuple[float, float, float], n: float, e: float, d: float
                     ) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m AMSL) of the NED point (n, e, d) [m] about home (lat, lon, alt):
-    flat-earth approximation, radius EARTH_RADIUS_M."""
-    lat0, lon0, alt0 = home
-    lat = lat0 + math.degrees(n / EARTH_RADIUS_M)
-    lon = lon0 + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
-    return lat, lon, alt0 - d
+    """(lat_deg, lon_deg, alt_m AMSL) of the NED point (n, e, d) [m] about home (lat, lon, alt), by
+    quav_wire.geodesy's map."""
+    lat, lon = MapProjection(home[0], home[1]).reproject(n, e)
+    return lat, lon, alt_amsl(home[2], d)
 
 
 def specific_force_body(x: tuple, rotor_speeds: tuple, resting: bool, f_ext_world: tuple | None,
@@ -290,14 +289,13 @@ class SensorSuite:
         self._gps_vn = gps["vel_noise_ms"]
         self._gps_const = (gps["eph_cm"], gps["epv_cm"], gps["satellites"], gps["fix_type"])
         self._gps_last: tuple | None = None
-        lat0 = math.radians(self.home[0])
-        self._lat_e7_per_m = 1e7 * math.degrees(1.0 / EARTH_RADIUS_M)
-        self._lon_e7_per_m = 1e7 * math.degrees(1.0 / (EARTH_RADIUS_M * math.cos(lat0)))
-        self._lat0_e7 = self.home[0] * 1e7
-        self._lon0_e7 = self.home[1] * 1e7
+        self._map = MapProjection(self.home[0], self.home[1])
         # ODOMETRY and HIL_STATE_QUATERNION
         self.odometry_velocity_frame = cfg["odometry"]["velocity_frame"]
         self._gt_sched = _Schedule(cfg["ground_truth"]["rate_hz"])
+        # live faults (quav_sitl_plant.faults): unit -> SensorChannel, set by the plant's runner
+        self.channels: dict = {}
+        self._reported: dict = {}
         for unit, mode in (("accel", imu["accel_fault"]), ("gyro", imu["gyro_fault"]),
                            ("mag", mag["fault"]), ("baro", baro["fault"]), ("gps", gps["fault"]),
                            ("odometry", cfg["odometry"]["fault"])):
@@ -367,6 +365,35 @@ class SensorSuite:
         w = self._gyro
         m = self._mag
         p, palt, temp = self._baro
+        if self.channels:
+            return self._faulted(t_us * 1e-6, a, w, m, p, palt, temp, bits)
+        return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
+
+    def _faulted(self, t: float, a, w, m, p, palt, temp, bits) -> tuple:
+        """HIL_SENSOR values through the live faults' channels: a unit that is off this sample has its
+        fields_updated bits cleared (its values are the last it reported)."""
+        ch = self.channels
+        out = {}
+        for unit, value, mask in (("accel", a, ACCEL_BITS), ("gyro", w, GYRO_BITS), ("mag", m, MAG_BITS)):
+            c = ch.get(unit)
+            if c is not None and bits & mask:
+                v = c.apply(t, value)
+                if v is None:
+                    bits &= ~mask
+                    v = self._reported.get(unit, value)
+                value = v
+            out[unit] = value
+        c = ch.get("baro")
+        if c is not None and bits & BARO_BITS:
+            v = c.apply(t, (p,))
+            if v is None:
+                bits &= ~BARO_BITS
+                p, palt = self._reported.get("baro", (p, palt))
+            else:
+                p = v[0]
+                palt = isa_altitude_m(p) if p == p and p > 0.0 else p
+        self._reported.update(out, baro=(p, palt))
+        a, w, m = out["accel"], out["gyro"], out["mag"]
         return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
 
     def _imu_slow(self, x: tuple, sf: tuple) -> None:
@@ -427,17 +454,25 @@ class SensorSuite:
             ve += g(0.0, s)
             vd += g(0.0, s)
         eph, epv, sats, fix = self._gps_const
+        c = self.channels.get("gps")
+        if c is not None:
+            v = c.apply(t_us * 1e-6, (n, e, d))
+            if v is None:
+                return None
+            n, e, d = (x if x == x else 0.0 for x in v)     # NaN garbage: lat/lon are integers
+            jn, je, jd = c.jump
+            n, e, d = n + jn, e + je, d + jd
+            if c.degrade is not None:
+                fix, sats = min(fix, c.degrade[0]), min(sats, c.degrade[1])
+            if c.fix_lost:
+                fix, sats = 0, 0
         vel = math.hypot(vn, ve)
         vel_cm = _clamp_int(vel * 100.0, 0, 65534)
         if vel_cm == 0:
             cog = 65535                                        # unknown
         else:
             cog = _clamp_int(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0, 0, 35999)
-        out = (fix,
-               _clamp_int(self._lat0_e7 + n * self._lat_e7_per_m, -900000000, 900000000),
-               _clamp_int(self._lon0_e7 + e * self._lon_e7_per_m, -1800000000, 1800000000),
-               _clamp_int((self.home[2] - d) * 1000.0, -2**31, 2**31 - 1),
-               eph, epv, vel_cm,
+        out = (fix, *self.geodetic_e7(n, e, d), eph, epv, vel_cm,
                _clamp_int(vn * 100.0, -32767, 32767), _clamp_int(ve * 100.0, -32767, 32767),
                _clamp_int(vd * 100.0, -32767, 32767), cog, sats)
         self._gps_last = out
@@ -448,18 +483,6 @@ class SensorSuite:
         return self._gt_sched.due(t_us)
 
     def geodetic_e7(self, n: float, e: float, d: float) -> tuple[int, int, int]:
-        """(lat degE7, lon degE7, alt mm AMSL) of a NED point, no noise."""
-        return (_clamp_int(self._lat0_e7 + n * self._lat_e7_per_m, -900000000, 900000000),
-                _clamp_int(self._lon0_e7 + e * self._lon_e7_per_m, -1800000000, 1800000000),
-                _clamp_int((self.home[2] - d) * 1000.0, -2**31, 2**31 - 1))
-
-
-def _clamp_int(v: float, lo: int, hi: int) -> int:
-    """round(v) limited to [lo, hi]; NaN -> 0 (an int field can never make the encoder raise)."""
-    if v != v:
-        return 0
-    if v <= lo:
-        return lo
-    if v >= hi:
-        return hi
-    return int(round(v))
+        """(lat degE7, lon degE7, alt mm AMSL) of a NED point (as given: noise is the caller's)."""
+        lat, lon = self._map.reproject_e7(n, e)
+        return lat, lon, alt_mm(alt_amsl(self.home[2], d))
