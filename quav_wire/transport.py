@@ -7,10 +7,15 @@ One small interface, implemented by UdpLink, TcpLink and ZenohLink:
                                             # None after timeout_s (0 = poll, None = wait forever)
     link.close(); with link: ...; link.stats (LinkStats: sent, received, bytes_sent, ...)
     link.wait_connected(timeout_s) -> bool  # a peer is known / connected / matched
+    link.stream                             # True: a byte stream (TCP), else datagrams
+    link.last_source                        # UDP: where the last datagram came from; else None
+    link.describe                           # one line for logs: "udp 127.0.0.1:14600", ...
 
 Datagram links (UDP, Zenoh) return one datagram/sample per recv (several MAVLink frames may be in
 it); TcpLink returns whatever bytes arrived (feed them to a stream-mode FrameParser). recv waits on
-wall time: that is I/O; the simulation itself advances in lockstep on simulated time.
+wall time: that is I/O; the simulation itself advances in lockstep on simulated time. Both ends use
+these classes: the autopilot connects (UDP to a fixed remote, TCP connecting, Zenoh connecting), the
+plant listens (UDP with its peer chosen by the HIL protocol, TCP listening, Zenoh listening).
 
 Loopback only: every address (and Zenoh endpoint) must be a loopback literal or "localhost";
 anything else raises ValueError. Zenoh sessions never use the default config: peer mode, multicast
@@ -101,6 +106,8 @@ def free_port(kind: str = "udp") -> int:
 
 class _Link:
     stats: LinkStats
+    stream = False
+    last_source = None
 
     def __enter__(self):
         return self
@@ -148,7 +155,10 @@ class UdpLink(_Link):
     """A UDP socket bound to a loopback `local` address.
 
     remote=None: replies go to the source of the last received datagram (PX4 `-u`): send() before
-    the first datagram arrives returns False. remote=(host, port): always send there. The socket is
+    the first datagram arrives returns False. remote=(host, port): always send there.
+    follow_source=False (with remote=None): send() goes to ``peer``, which only the owner sets
+    (the plant points it at the source of the autopilot's *valid* messages, so a stray datagram
+    from elsewhere cannot steal the link). The socket is
     non-blocking (fileno() can go into a selector); recv(timeout) polls it. Socket buffers are
     asked for `buffer_bytes` (the kernel caps them at net.core.[rw]mem_max). `spin_s` > 0 makes
     recv busy-poll that long before sleeping in poll(); on this project's shared 2-vCPU machines
@@ -157,7 +167,7 @@ class UdpLink(_Link):
 
     def __init__(self, local: tuple[str, int] = ("127.0.0.1", 0),
                  remote: tuple[str, int] | None = None, *, buffer_bytes: int = 4 << 20,
-                 spin_s: float = 0.0) -> None:
+                 spin_s: float = 0.0, follow_source: bool = True) -> None:
         self._sock = None
         self.spin_s = float(spin_s)
         lhost, lport = _addr(local, "local")
@@ -166,7 +176,7 @@ class UdpLink(_Link):
         sock = udp_socket(lhost, lport, buffer_bytes)
         self._sock = sock
         self._peer = self.remote
-        self._reply_to_source = remote is None
+        self._reply_to_source = remote is None and follow_source
         self._poll = select.poll()
         self._poll.register(sock.fileno(), _POLLIN)
         self.last_source: tuple | None = None
@@ -177,8 +187,17 @@ class UdpLink(_Link):
 
     @property
     def peer(self) -> tuple | None:
-        """Where send() goes: the fixed remote, or the last datagram's source."""
+        """Where send() goes: the fixed remote, the last datagram's source, or what the owner set."""
         return self._peer
+
+    @peer.setter
+    def peer(self, address: tuple | None) -> None:
+        self._peer = address
+
+    @property
+    def describe(self) -> str:
+        host, port = self.local_address
+        return f"udp {host}:{port}"
 
     def fileno(self) -> int:
         return self._sock.fileno()
@@ -218,13 +237,30 @@ class UdpLink(_Link):
         sock = self._sock
         if sock is None:
             return None
-        # poll first: in lockstep the reply is rarely there yet, and a failing non-blocking
+        # spinning: look at once (the reply is often there by now), then busy-poll; not spinning:
+        # poll first, since in lockstep the reply is rarely there yet and a failing non-blocking
         # recvfrom costs more (an exception) than a poll that finds data ready
+        got = None
         if self.spin_s > 0.0 and timeout_s != 0.0:
-            data, src = self._spin(sock, self.spin_s if timeout_s is None
-                                   else min(self.spin_s, timeout_s))
-            if data is not None:
-                return self._got(data, src)
+            try:
+                got = sock.recvfrom(65536)
+            except OSError:
+                got = self._spin(sock, self.spin_s if timeout_s is None else min(self.spin_s, timeout_s))
+        if got is None:
+            got = self._wait(sock, timeout_s)
+            if got is None:
+                return None
+        data, src = got
+        if self._reply_to_source:
+            self._peer = src
+        self.last_source = src
+        st = self.stats
+        st.received += 1
+        st.bytes_received += len(data)
+        return data
+
+    def _wait(self, sock: socket.socket, timeout_s: float | None):
+        """Sleep in poll() until a datagram or the timeout: (data, source) or None."""
         poll = self._poll.poll
         if timeout_s is None:
             ms = None
@@ -235,7 +271,7 @@ class UdpLink(_Link):
             try:
                 if not poll(ms):
                     return None          # timed out (EINTR is retried inside poll)
-                return self._got(*sock.recvfrom(65536))
+                return sock.recvfrom(65536)
             except BlockingIOError:      # spurious readiness: wait for the rest of the time
                 if ms is not None:
                     left = deadline - time.monotonic()
@@ -246,27 +282,20 @@ class UdpLink(_Link):
                 self.stats.errors += 1
                 return None
 
-    def _got(self, data: bytes, src) -> bytes:
-        if self._reply_to_source:
-            self._peer = src
-        self.last_source = src
-        st = self.stats
-        st.received += 1
-        st.bytes_received += len(data)
-        return data
-
     @staticmethod
     def _spin(sock: socket.socket, spin_s: float):
-        end = time.perf_counter() + spin_s
+        """Busy-poll for up to spin_s: (data, source) or None."""
         recvfrom = sock.recvfrom
-        while time.perf_counter() < end:
+        pc = time.perf_counter
+        end = pc() + spin_s
+        while pc() < end:
             try:
                 return recvfrom(65536)
             except BlockingIOError:
                 continue
             except OSError:
                 break
-        return None, None
+        return None
 
     def close(self) -> None:
         sock, self._sock = self._sock, None
@@ -288,6 +317,8 @@ class TcpLink(_Link):
     (TimeoutError after that). recv returns whatever bytes arrived (frame boundaries are the
     parser's job); None on timeout or when the peer closed (then `peer_closed` is True).
     """
+
+    stream = True
 
     def __init__(self, address: tuple[str, int] = ("127.0.0.1", 4560), *, listen: bool,
                  connect_timeout_s: float = 10.0, retry_interval_s: float = 0.0005,
@@ -357,6 +388,11 @@ class TcpLink(_Link):
     @property
     def connected(self) -> bool:
         return self._sock is not None
+
+    @property
+    def describe(self) -> str:
+        host, port = self.local_address if self.listen else self.address
+        return f"tcp {host}:{port} ({'listening' if self.listen else 'connecting'})"
 
     def _try_accept(self, timeout_s: float | None) -> bool:
         srv = self._server
@@ -576,6 +612,10 @@ class ZenohLink(_Link):
                     wake.put(b"")
                 except Exception:
                     pass
+
+    @property
+    def describe(self) -> str:
+        return f"zenoh {self.endpoint} keys {self.pub_key} / {self.sub_key}"
 
     def wait_connected(self, timeout_s: float | None = None) -> bool:
         """True once a subscriber (the peer) matches our publisher."""
