@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UDP/TCP port to bind on 127.0.0.1 (default 14600+N for udp, 4560+N for tcp)")
     g.add_argument("--zenoh-endpoint", default=None, metavar="EP",
                    help="Zenoh listen endpoint (default tcp/127.0.0.1:7447+N)")
+    g.add_argument("--fault-endpoint", default=None, metavar="EP",
+                   help="serve live fault requests over Zenoh on this listen endpoint, e.g. "
+                        "tcp/127.0.0.1:7460 (any HIL transport; default: off)")
     g = p.add_argument_group("time")
     ls = g.add_mutually_exclusive_group()
     ls.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
@@ -132,6 +135,10 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
         check_zenoh_endpoint(args.zenoh_endpoint)
         if args.transport != "zenoh":
             raise ValueError("--zenoh-endpoint needs --transport zenoh")
+    if args.fault_endpoint is not None:
+        from quav_wire.transport import check_zenoh_endpoint
+
+        check_zenoh_endpoint(args.fault_endpoint)
     if args.port is not None and args.transport == "zenoh":
         raise ValueError("--port is for udp/tcp; use --zenoh-endpoint with --transport zenoh")
     from quav_telemetry import log_path
@@ -141,7 +148,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
                      zenoh_endpoint=args.zenoh_endpoint, lockstep=args.lockstep, speed=args.speed,
                      rate_hz=args.rate, duration_s=args.duration, timeout_s=args.timeout, out=out,
                      log_rate_hz=args.log_rate, integrator=args.integrator, spin_us=max(0.0, args.spin_us),
-                     max_catchup_s=args.max_catchup_ms * 1e-3,
+                     max_catchup_s=args.max_catchup_ms * 1e-3, fault_endpoint=args.fault_endpoint,
                      command_line=["quav-plant", *argv])
 
 

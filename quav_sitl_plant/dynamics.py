@@ -808,6 +808,10 @@ class Plant:
         return self.rotors.wrench(self._effective_speeds())[1:4]
 
     @property
+    def rotor_faults_active(self) -> bool:
+        return self._eff is not None or self._rf is not None
+
+    @property
     def rotor_deficit(self) -> tuple[float, Vec3]:
         """(thrust [N], torque [N m] body) the rotors' faults withhold now: nominal minus delivered, at
         the current speeds; what the wrench estimator sees of a weakened rotor."""

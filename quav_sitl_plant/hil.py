@@ -137,6 +137,13 @@ class HilLink:
         self.last_reply_time_us: int | None = None
         self.last_heartbeat = None
         self.released_at_us: int | None = None
+        # faults (attach_faults): None keeps the fault-free path as it was
+        self.faults = None                  # quav_sitl_plant.faults.apply.PlantFaults
+        self.sensor_link = None             # LinkChannel of the sensor stream, while a link fault acts
+        self.actuator_link = None           # LinkChannel of the commands, while a link fault acts
+        self.fault_events: list[dict] = []  # transitions not yet logged (the runner drains them)
+        self._exact_sf = False              # faults act: the plant's own specific force, not the fast one
+        self._applied = _ZERO4              # the command a faulted actuator link last let through
 
     # ------------------------------------------------------------------ outgoing
 
@@ -150,9 +157,12 @@ class HilLink:
         p = self.plant
         x = p.state
         t_us = p.step_count * self.dt_us
-        sf = specific_force_body(x, p.rotor_speeds, p.held or p.on_ground,
-                                 p.external_force_world if p.wrench_active else None,
-                                 self._ct, self._m, self._g)
+        if self._exact_sf:                  # rotor faults, fault wrenches or a payload act
+            sf = p.specific_force_body
+        else:
+            sf = specific_force_body(x, p.rotor_speeds, p.held or p.on_ground,
+                                     p.external_force_world if p.wrench_active else None,
+                                     self._ct, self._m, self._g)
         sensors = self.sensors
         hs = sensors.hil_sensor(t_us, x, sf)
         gps = sensors.gps(t_us, x)
@@ -274,8 +284,34 @@ class HilLink:
             p.release()
             self.released_at_us = p.step_count * self.dt_us
             released = True
-        p.step(self.omega_wire if self.armed else _ZERO4)
+        pf = self.faults
+        if pf is not None and pf.before_step(p):
+            self._faults_changed()
+        cmd = self.omega_wire if self.armed else _ZERO4
+        ch = self.actuator_link
+        if ch is not None:                  # commands delayed, dropped, duplicated or reordered
+            out = ch.push(cmd)
+            if out:
+                self._applied = out[-1]
+            cmd = self._applied             # nothing through this step: the last command it let by
+        p.step(cmd)
         return released
+
+    def attach_faults(self, faults) -> None:
+        """Drive the plant, the sensors and this link from a PlantFaults (quav_sitl_plant.faults)."""
+        self.faults = faults
+
+    def _faults_changed(self) -> None:
+        sch = self.faults.schedule
+        self.fault_events.extend(sch.drain_events())
+        self.sensors.channels = sch.sensors
+        self.sensor_link = sch.links.get("sensor")
+        actuator = sch.links.get("actuator")
+        if actuator is not None and self.actuator_link is None:
+            self._applied = self.omega_wire if self.armed else _ZERO4
+        self.actuator_link = actuator
+        sch.released_frames.clear()         # what a cleared delay still held is dropped: it is stale
+        self._exact_sf = bool(sch.active)
 
     # ------------------------------------------------------------------ stats
 

@@ -103,6 +103,7 @@ class RunConfig:
     spin_us: float = 0.0
     resend_s: float = 0.05
     max_catchup_s: float = 0.005        # free-run: lateness caught up; beyond it the clock re-bases
+    fault_endpoint: str | None = None   # Zenoh endpoint of the live fault service (None: off)
     command_line: list[str] = field(default_factory=list)
 
     @property
@@ -126,6 +127,7 @@ class RunConfig:
                 "lockstep": self.lockstep, "speed": self.speed, "rate_hz": self.rate_hz,
                 "dt_s": self.dt, "integrator": self.integrator, "duration_s": self.duration_s,
                 "timeout_s": self.timeout_s, "max_catchup_s": self.max_catchup_s, "log_rate_hz": self.log_rate_hz,
+                "faults": [f.as_dict() for f in sc.faults], "fault_endpoint": self.fault_endpoint,
                 "command_line": " ".join(self.command_line)}
 
 
@@ -211,6 +213,8 @@ class Runner:
                 self.log.metadata("plant", cfg.describe())
                 self.log.metadata("sensors", cfg.sensors.as_dict())
                 self.rec = TruthRecorder(self.log)
+            self.fault_server = None
+            self._setup_faults()
         except BaseException:
             self.link.close()
             raise
@@ -247,6 +251,46 @@ class Runner:
 
     # ------------------------------------------------------------------ helpers
 
+    def _setup_faults(self) -> None:
+        """The scenario's fault timeline and, when asked for, the live fault service (faults/). With
+        neither, nothing is attached and the step is the fault-free one."""
+        cfg = self.cfg
+        if not cfg.scenario.faults and cfg.fault_endpoint is None:
+            return
+        from .faults import FaultSchedule
+        from .faults.apply import PlantFaults
+        schedule = FaultSchedule(cfg.scenario.faults, seed=int(cfg.sensors["seed"]), dt=cfg.dt)
+        self.hil.attach_faults(PlantFaults(schedule, cfg.vehicle))
+        if cfg.fault_endpoint is not None:
+            from .faults.service import FaultService, ZenohFaultServer
+            self.fault_server = ZenohFaultServer(FaultService(schedule), cfg.fault_endpoint, cfg.sysid)
+
+    def _faults_step(self) -> None:
+        """Once per step, off the critical path: answer live requests, log what took effect."""
+        hil = self.hil
+        if self.fault_server is not None:
+            self.fault_server.poll(self.plant.t)
+        if hil.fault_events:
+            events, hil.fault_events = hil.fault_events, []
+            for e in events:
+                if self.log is not None:
+                    self.log.event("/plant/faults", e["t"], e)
+            if self.fault_server is not None:
+                self.fault_server.publish(events)
+
+    def _send_sample(self, send, t_us: int, data: bytes) -> int | None:
+        """Send this step's sample through the sensor link's faults: the time of the newest sample sent
+        (the one a lockstep reply must answer), or None when the faults let none out this step."""
+        ch = self.hil.sensor_link
+        if ch is None:
+            send(data)
+            return t_us
+        newest = None
+        for t, d in ch.push((t_us, data)):
+            send(d)
+            newest = t if newest is None or t > newest else newest
+        return newest
+
     _LOGGED_FEED_ERRORS = 10
 
     def _feed(self, raw: bytes, source, awaiting_us: int | None) -> bool:
@@ -278,6 +322,8 @@ class Runner:
         """Logging and change detection for the sample just sent (off the critical path)."""
         plant = self.plant
         hil = self.hil
+        if hil.faults is not None:
+            self._faults_step()
         if hil.armed != self._armed or hil.auto_enabled != self._auto or \
                 hil.counters.bad_controls != self._bad_seen:
             # command-derived events: the message answered the previous sample (t_k)
@@ -435,6 +481,7 @@ class Runner:
         feed = self._feed
         advance = hil.advance
         sample = hil.sample
+        send_sample = self._send_sample
         monitor = self.monitor
 
         data = sample()
@@ -466,10 +513,18 @@ class Runner:
                 else:
                     late_append(-d * 1e6)
                 t_s = pc()
-                send(data)
+                if hil.sensor_link is None:
+                    send(data)
+                    awaiting = t_us
+                else:
+                    awaiting = send_sample(send, t_us, data)
                 t_b = pc()
             else:
-                send(data)
+                if hil.sensor_link is None:
+                    send(data)
+                    awaiting = t_us
+                else:
+                    awaiting = send_sample(send, t_us, data)
                 t_s = t_w
                 t_b = pc()
             send_append((t_b - t_s) * 1e6)
@@ -481,12 +536,15 @@ class Runner:
                 return self._completed()
             if self.stop_signal is not None:
                 return self._stop_status()
+            if awaiting is None:                      # a link fault let no sample out: hold the command
+                t_a = pc()
+                continue
             # ---- wait for the reply to this sample
             while True:
                 raw = recv(0.05)
                 if raw is not None:
                     t_a = pc()
-                    got = feed(raw, link.last_source, t_us)
+                    got = feed(raw, link.last_source, awaiting)
                     if hil.valid_messages != heard:
                         heard = hil.valid_messages
                         last_heard = t_a
@@ -549,7 +607,10 @@ class Runner:
                 elif -d * 1e6 > self._timing_late:
                     self._timing_late = -d * 1e6
             t_send = pc()
-            send(data)
+            if hil.sensor_link is None:
+                send(data)
+            else:
+                self._send_sample(send, t_us, data)
             if last_send is not None:
                 p = (t_send - last_send) * 1e6
                 period_append(p)
@@ -621,6 +682,12 @@ class Runner:
             out["jitter"] = {"nominal_us": nominal, "period_us": per, "resyncs": self.resyncs}
         if self.timeout_text:
             out["timeout"] = self.timeout_text
+        if self.hil.faults is not None:
+            sch = self.hil.faults.schedule
+            out["faults"] = {"active": sorted(sch.active), "pending": [f.id for f, _ in sch.pending],
+                             "requests": None if self.fault_server is None else {
+                                 "accepted": self.fault_server.service.accepted,
+                                 "refused": self.fault_server.service.refused}}
         return out
 
     def _finish(self) -> None:
@@ -644,6 +711,8 @@ class Runner:
                 self.log.close()
         finally:
             self.link.close()
+            if self.fault_server is not None:
+                self.fault_server.close()
             print("PLANT STATS " + json.dumps(stats, separators=(",", ":")), file=self.out, flush=True)
 
 

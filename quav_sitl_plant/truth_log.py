@@ -1,15 +1,20 @@
 """What the plant writes to its MCAP log (simulated time): the truth and what acts on the vehicle.
 
   /plant/truth    p, v (NED), q (w,x,y,z), omega (body), eta (roll, pitch, yaw)
-  /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body), rotors [rad/s]
-  /plant/events   release, wrench on, touchdown, lift-off, faults (free-form)
+  /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body) with the
+                  faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
+                  torque [N m] body): the disturbance the wrench estimator sees is f_ext, tau_ext plus that
+  /plant/events   release, wrench on, touchdown, lift-off (free-form)
+  /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect
 """
 from __future__ import annotations
 
 from quav_telemetry import LogWriter
 
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
-WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool"}
+WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
+          "deficit_thrust": "float", "deficit_torque": 3}
+_NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
 
 
 class TruthRecorder:
@@ -26,8 +31,9 @@ class TruthRecorder:
     def record(self, plant) -> None:
         t = plant.t
         self.truth.write(t, (t, plant.position, plant.velocity, plant.quaternion, plant.body_rates, plant.euler))
+        dth, dtau = plant.rotor_deficit if plant.rotor_faults_active else _NO_DEFICIT
         self.wrench.write(t, (t, plant.thrust, plant.rotor_torque, plant.external_force_world,
-                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground))
+                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau))
         self.pose.write(t, plant.position, plant.quaternion)
         if plant.on_ground != self._ground:
             if self._ground is not None:

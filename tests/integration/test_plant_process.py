@@ -439,8 +439,14 @@ def test_a_plant_started_by_a_tool_ends_when_the_tool_dies(tmp_path):
     child = None
     try:
         child = int(tool.stdout.readline())
-        time.sleep(0.5)
-        assert not _gone(child), (tmp_path / "plant.log").read_text()
+        # until the plant says it waits for the autopilot, its SIGTERM handler may not be installed yet
+        # (a loaded host takes seconds to import it): a kill before then would be a default death
+        log = tmp_path / "plant.log"
+        end = time.monotonic() + 60.0
+        while "waiting for the autopilot" not in (log.read_text() if log.exists() else "") and \
+                time.monotonic() < end and not _gone(child):
+            time.sleep(0.05)
+        assert not _gone(child), log.read_text()
         os.kill(tool.pid, signal.SIGKILL)
         tool.wait(10)
         end = time.monotonic() + 10.0
