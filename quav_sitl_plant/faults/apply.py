@@ -20,6 +20,7 @@ class PlantFaults:
         self.c_lin, self.c_quad = vehicle.drag_linear, vehicle.drag_quadratic
         self.g = vehicle.g
         self._dynamic = False
+        self._version = schedule.version
         self.force_world = (0.0, 0.0, 0.0)
         self.torque_body = (0.0, 0.0, 0.0)
         self.drag_body = (0.0, 0.0, 0.0)
@@ -27,12 +28,14 @@ class PlantFaults:
 
     def before_step(self, plant) -> bool:
         """Switch faults for the step that begins now and set the plant's fault terms; True when the
-        active set changed (its events are in schedule.drain_events())."""
+        active set changed since the last step, by the timeline or by a request (its events are in
+        schedule.drain_events())."""
         sch = self.schedule
-        if not sch.pending and not sch.active and not self._dynamic:
+        if not sch.pending and not sch.active and not self._dynamic and sch.version == self._version:
             return False
-        changed = sch.advance(plant.t, plant.release_time, plant.rotor_speeds)
+        changed = sch.advance(plant.t, plant.release_time, plant.rotor_speeds) or sch.version != self._version
         if changed:
+            self._version = sch.version
             plant.set_rotor_faults(sch.rotor if sch.active else None)
             w = sch.wrench
             self._dynamic = sch.wind is not None or not w.constant or w.com_moment != (0.0, 0.0, 0.0)

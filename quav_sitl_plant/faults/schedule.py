@@ -46,6 +46,7 @@ class FaultSchedule:
         self.sensors: dict[str, SensorChannel] = {}
         self.links: dict[str, LinkChannel] = {}
         self.released_frames: dict[str, list] = {}   # frames a cleared link fault still held, by direction
+        self.version = 0                # bumped on every change of the active set, however it came
         for f in faults:
             self._add(f, live=False)
 
@@ -135,6 +136,7 @@ class FaultSchedule:
 
     def _rebuild(self) -> None:
         """Effects from the active set (on a change only: the step reads them as plain attributes)."""
+        self.version += 1
         rotor, wrench, wind = [], [], None
         sensors: dict[str, SensorChannel] = {}
         links: dict[str, LinkChannel] = {}

@@ -165,3 +165,12 @@ def test_gps_faults_jump_degrade_lose_the_fix_or_silence_it():
     assert (degraded[0], degraded[-1]) == (2, 4)
     assert _sensors({"kind": "gps_fix_loss"}).gps(0, X)[0] == 0
     assert _sensors({"kind": "sensor_off", "target": "gps"}).gps(0, X) is None
+
+
+def test_a_fault_cleared_between_steps_leaves_the_plant_nominal_from_the_next_step():
+    plant, pf = flying({"kind": "rotor_loss", "target": "rotor1", "params": {"loss": 0.5}})
+    run(plant, pf, 3)
+    assert plant.rotor_faults_active
+    pf.schedule.clear("rotor_loss.rotor1.1", plant.t)          # a live request, outside advance()
+    assert pf.before_step(plant) and not plant.rotor_faults_active
+    assert [e["event"] for e in pf.schedule.drain_events()] == ["injected", "cleared"]

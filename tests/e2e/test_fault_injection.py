@@ -1,0 +1,138 @@
+"""Faults injected into a flying vehicle, two processes in lockstep, checked in the plant's own log.
+
+One flight carries a timeline of every group (rotor, wind, sensor, both link directions); another takes
+faults live over Zenoh while it flies. Each fault must act from the requested step (timeline: the first
+step at or after release + onset; live: the step after the request's arrival) and be gone when it
+expires or is cleared; the vehicle flies on (a held-back sample or command never stalls the lockstep)."""
+import numpy as np
+import pytest
+
+from gcs_tools.sitl import SitlOptions, fly
+from quav_sitl_plant.faults.service import request
+from quav_telemetry import read_log
+from quav_wire.transport import free_port
+
+pytestmark = pytest.mark.e2e
+
+MISSION = """
+name = "short"
+start = [0.0, 0.0, -2.0]
+start_yaw = 0.0
+[[item]]
+kind = "line"
+to = [1.0, 0.0, -2.0]
+duration = 6.0
+hold = 2.0
+yaw = 0.0
+"""
+
+TIMELINE = """
+name = "faulty"
+description = "a timeline of every fault group"
+start = "paper"
+[autopilot]
+"estimator.feedback" = true
+[[faults]]
+kind = "sensor_noise"
+target = "gyro"
+onset_s = 0.5
+duration_s = 1.0
+params = { sigma = 0.01 }
+[[faults]]
+id = "loss"
+kind = "rotor_loss"
+target = "rotor2"
+onset_s = 1.0005
+duration_s = 2.0
+params = { loss = 0.3 }
+[[faults]]
+kind = "wind"
+onset_s = 3.5
+params = { mean_ned = [0.0, 3.0, 0.0], gust_sigma = 1.0 }
+[[faults]]
+kind = "link_drop"
+target = "actuator"
+onset_s = 4.0
+duration_s = 1.0
+params = { p = 0.3 }
+[[faults]]
+kind = "link_delay"
+target = "sensor"
+onset_s = 5.0
+duration_s = 0.5
+params = { samples = 3 }
+"""
+
+
+def _events(log):
+    return [m for _, m in log.messages("/plant/faults")]
+
+
+def _release(log):
+    return next(t for t, m in log.messages("/plant/events") if m["kind"] == "release")
+
+
+def test_a_timeline_of_every_fault_group_acts_at_its_steps_and_the_flight_goes_on(tmp_path):
+    (tmp_path / "m.toml").write_text(MISSION)
+    (tmp_path / "s.toml").write_text(TIMELINE)
+    status, s = fly(SitlOptions(scenario=str(tmp_path / "s.toml"), mission=str(tmp_path / "m.toml"),
+                                out=str(tmp_path), free_ports=True, quiet=True))
+    assert status == 0 and s["completed"], s.get("outcome")
+    log = read_log(tmp_path / "plant.mcap")
+    rel = _release(log)
+    ev = {(e["id"] if e["id"] == "loss" else e["kind"], e["event"]): e["t"] for e in _events(log)}
+    # from the release, on the first step at or after the onset (1.0005 s -> the step at 1.001 s)
+    assert ev[("sensor_noise", "injected")] == pytest.approx(rel + 0.5, abs=1e-9)
+    assert ev[("sensor_noise", "expired")] == pytest.approx(rel + 1.5, abs=1e-9)
+    assert ev[("loss", "injected")] == pytest.approx(rel + 1.001, abs=1e-9)
+    assert ev[("loss", "expired")] == pytest.approx(rel + 3.001, abs=1e-9)
+    assert ev[("wind", "injected")] == pytest.approx(rel + 3.5, abs=1e-9) and ("wind", "expired") not in ev
+    assert ev[("link_drop", "expired")] - ev[("link_drop", "injected")] == pytest.approx(1.0, abs=1e-9)
+    assert ev[("link_delay", "injected")] == pytest.approx(rel + 5.0, abs=1e-9)
+    # the rotor withholds 30 % of its thrust exactly over the steps the fault acts on (a sample at t
+    # is the state after the step that ended at t: the steps from 1.001 s to 3.001 s end in (1.001, 3.001])
+    w = log.series("/plant/wrench")
+    t, deficit = np.asarray(w["t"]), np.asarray(w["deficit_thrust"])
+    on = (t > rel + 1.001 + 1e-9) & (t <= rel + 3.001 + 1e-9)
+    assert on.sum() > 150 and (deficit[on] > 0.1).all() and (deficit[~on] == 0.0).all()
+    # wind: a drag force that varies, from its onset on
+    f_y = np.asarray(w["f_ext"])[:, 1]
+    windy = t > rel + 3.5 + 1e-9
+    assert (f_y[~windy] == 0.0).all() and f_y[windy].mean() > 0.2 and f_y[windy].std() > 0.01
+    ps = s["plant_stats"]
+    assert ps["faults"]["active"] == ["wind.body.2"]
+    # the truth never left the short mission's path by more than a few centimetres
+    assert s["truth_check"]["judged"] and s["truth_check"]["max_position_error_m"] < 0.05
+
+
+def test_faults_injected_and_cleared_live_over_zenoh_act_from_the_next_step(tmp_path):
+    (tmp_path / "m.toml").write_text(MISSION)
+    ep = f"tcp/127.0.0.1:{free_port('tcp')}"
+    answers = []
+
+    def during(v, pids):
+        v.wait(lambda: False, 1.0)
+        answers.append(request(ep, 1, {"op": "inject", "fault": {"kind": "rotor_loss", "target": "rotor4",
+                                                                 "params": {"loss": 0.2}}}))
+        answers.append(request(ep, 1, {"op": "inject", "fault": {"kind": "rotor_loss", "target": "rotor9",
+                                                                 "params": {"loss": 0.2}}}))
+        v.wait(lambda: False, 1.0)
+        answers.append(request(ep, 1, {"op": "clear", "id": answers[0]["fault"]["id"]}))
+        answers.append(request(ep, 1, {"op": "list"}))
+
+    status, s = fly(SitlOptions(scenario="S1", mission=str(tmp_path / "m.toml"), out=str(tmp_path),
+                                free_ports=True, quiet=True, plant_args=["--fault-endpoint", ep],
+                                during_flight=during))
+    assert status == 0 and s["completed"]
+    inj, bad, cleared, listed = answers
+    assert inj["ok"] and not bad["ok"] and "rotor9" in bad["error"] and cleared["ok"] and listed["faults"] == []
+    ev = _events(read_log(tmp_path / "plant.mcap"))
+    assert [e["event"] for e in ev] == ["injected", "cleared"]
+    # answered between two steps at plant time arrived_s: it acts on the step that begins then, the next
+    assert ev[0]["t"] == pytest.approx(inj["arrived_s"], abs=1e-9)
+    assert 0.9 < ev[1]["t"] - ev[0]["t"] < 1.5                              # cleared 1 s of vehicle time later
+    w = read_log(tmp_path / "plant.mcap").series("/plant/wrench")
+    t, deficit = np.asarray(w["t"]), np.asarray(w["deficit_thrust"])
+    on = (t > ev[0]["t"] + 1e-9) & (t <= ev[1]["t"] + 1e-9)
+    assert (deficit[on] > 0.05).all() and (deficit[~on] == 0.0).all()
+    assert s["plant_stats"]["faults"]["requests"] == {"accepted": 3, "refused": 1}
