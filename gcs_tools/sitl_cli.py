@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quav-sitl", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     off = sub.add_parser("offline", help="fly a scenario in one process (controller and plant wired directly)")
-    off.add_argument("--scenario", default="S1", help="S1..S5 or a scenario file (default S1)")
+    off.add_argument("--scenario", default="S1", help="S1..S8 or a scenario file (default S1)")
     off.add_argument("--inertia", default="as-simulated", choices=("table", "as-simulated"))
     off.add_argument("--out", help="write the full-rate MCAP log here")
     off.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="controller setting, e.g. --set estimator.feedback=true --set inner.epsilon=[1,1,1]")
     off.set_defaults(func=cmd_offline)
     run = sub.add_parser("run", help="fly the paper mission with the plant and the autopilot as two MAVLink processes")
-    run.add_argument("--scenario", default="S1", help="S1..S5, ground, or a scenario file (default S1)")
+    run.add_argument("--scenario", default="S1", help="S1..S8, ground, or a scenario file (default S1)")
     run.add_argument("--transport", default="udp", choices=("udp", "zenoh", "tcp"),
                      help="HIL link: udp (default), zenoh, or tcp (PX4's simulator protocol)")
     run.add_argument("--speed", type=float, help="pacing: 0 = as fast as possible (lockstep default), 1 = real time")

@@ -1,6 +1,6 @@
 """`quav-plant`: the simulated quad-rotor as a process speaking the PX4 simulator protocol.
 
-    quav-plant [--scenario S1..S5|ground|FILE] [--inertia table|as-simulated] [--vehicle FILE]
+    quav-plant [--scenario S1..S8|ground|FILE] [--inertia table|as-simulated] [--vehicle FILE]
                [--config SENSORS.toml] [--seed N] [--instance N]
                [--transport udp|zenoh|tcp] [--port P] [--zenoh-endpoint tcp/127.0.0.1:P]
                [--no-lockstep] [--speed X] [--rate HZ] [--duration S] [--timeout S]
@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                "tcp 127.0.0.1:4560+N. Exit codes: 0 done, 2 bad arguments, 3 autopilot silent.")
     g = p.add_argument_group("vehicle and scenario")
     g.add_argument("--scenario", default="S1",
-                   help="built-in scenario (S1..S5, ground) or a scenario TOML file (default S1)")
+                   help="built-in scenario (S1..S8, ground) or a scenario TOML file (default S1)")
     g.add_argument("--inertia", default="as-simulated",
                    help="inertia set of the vehicle file: table | as-simulated (default)")
     g.add_argument("--vehicle", default=None, metavar="FILE",

@@ -92,7 +92,7 @@ def builtin_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str) -> Scenario:
-    """A built-in scenario by name (S1..S5, ground) or a scenario file by path."""
+    """A built-in scenario by name (S1..S8, ground) or a scenario file by path."""
     if name_or_path in builtin_scenarios():
         ref = resources.files("quav_sitl_plant") / "data" / "scenarios" / f"{name_or_path}.toml"
         return scenario_from_table(load_toml(ref), f"scenarios/{name_or_path}.toml")
