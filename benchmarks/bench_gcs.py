@@ -27,7 +27,8 @@ from quav_autopilot.app import Autopilot  # noqa: E402
 from quav_autopilot.config import autopilot_config  # noqa: E402
 from quav_autopilot.control.config import controller_config  # noqa: E402
 from quav_autopilot.estimation.state import VehicleState  # noqa: E402
-from quav_autopilot.link.gcs import GcsConfig, GcsLink  # noqa: E402
+from quav_autopilot.link.gcs import GcsLink  # noqa: E402
+from quav_autopilot.link.snapshot import ControlOutputs  # noqa: E402
 from quav_autopilot.link import streams  # noqa: E402
 
 BASIC = {0, 1, 30, 32, 33, 42, 242, 245}
@@ -36,15 +37,15 @@ BASIC = {0, 1, 30, 32, 33, 42, 242, 245}
 def gcs_second(full: bool, seconds: float = 5.0) -> tuple[float, int]:
     """Wall seconds per simulated second of the GCS side, and messages per simulated second."""
     ap = Autopilot(autopilot_config(), controller_config())
-    link = GcsLink(ap.supervisor, config=GcsConfig(), params=ap.param_service)
+    link = GcsLink(ap.vehicle, params=ap.param_service)
     ap.attach_gcs(link)
     if not full:
-        for msgid in list(streams.BUILDERS):
+        for msgid in set(streams.BUILDERS) - BASIC:
             link.set_interval(msgid, -1)
-    link.update_state(VehicleState(t=0.0, p=(0.1, 0.2, -2.0), v=(0.1, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
+    ap.vehicle.publish_state(VehicleState(t=0.0, p=(0.1, 0.2, -2.0), v=(0.1, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
                                    omega=(0.0, 0.0, 0.0)))
-    link.update_outputs((0.25,) * 4, 6.4, 12.5, (0.0, 0.0, 0.0), (0.1, 0.2, -2.0), (0.0, 0.0, 0.0),
-                        (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 10.0, 0.1))
+    ap.vehicle.publish_control(ControlOutputs((0.25,) * 4, 6.4, 12.5, (0.0, 0.0, 0.0), (0.1, 0.2, -2.0), (0.0, 0.0, 0.0),
+                                              (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 10.0, 0.1), True))
     n = 0
     steps = int(seconds * 250)
     t0 = time.perf_counter()

@@ -1,18 +1,19 @@
 """The autopilot: state source -> supervisor (modes, mission) -> flight controller -> actuator message.
 
-`Autopilot` owns no socket and reads no clock: the runner hands it HIL datagrams (`on_hil`) and GCS
-datagrams (`on_gcs`) and sends what comes back. In lockstep the run's clock is HIL_SENSOR.time_usec;
-in real time the runner passes its monotonic time to `control_tick`. Work is split so that the actuator
-reply goes out first (`on_hil` returns it) and the bookkeeping (`after_step`: logging, telemetry, GCS
-events) runs while the plant integrates its step.
+`Autopilot` owns no socket and reads no clock: the runner hands it HIL datagrams (`on_hil`) and sends
+what comes back; it serves the GCS side (`gcs`, a link.gcs.GcsLink over `vehicle`) between steps. In
+lockstep the run's clock is HIL_SENSOR.time_usec; in real time the runner passes its monotonic time to
+`control_tick`. Work is split so that the actuator reply goes out first (`on_hil` returns it) and the
+bookkeeping (`after_step`: logging, the records published for the GCS side) runs while the plant
+integrates its step.
 """
 from __future__ import annotations
 
 import os
-from typing import Callable
 
 from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
+from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
@@ -20,7 +21,10 @@ from .control.config import ControllerConfig, controller_config
 from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry, imu_usable
 from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
+from .link.mavlink_ids import MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR
 from .link.mission_encoding import mission_from_items
+from .link.modes import MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
@@ -29,14 +33,10 @@ from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
 from .telemetry.battery import Battery
 from .telemetry.tracking_stats import TrackingStats
+from .vehicle import Vehicle
 
 os.environ.setdefault("MAVLINK20", "1")
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_AUTO_ENABLED = 4
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP = 1
-MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4 = 2, 12
 _PLAN_MODES = (Mode.MISSION, Mode.TAKEOFF, Mode.LAND, Mode.RTL)
 
 
@@ -90,7 +90,7 @@ class Autopilot:
         self._mission_t0: float | None = None
         self._last_mission_summary: dict | None = None
         self._new_sample = False
-        self.gcs = None           # set by attach_gcs (the GcsLink)
+        self.gcs = None           # the GCS side the runner serves (attach_gcs)
         self.recorder = None
         self.log = log
         self.log_group = RateGroup("log", cfg.log_rate_hz) if log is not None and cfg.log_rate_hz > 0 else None
@@ -98,16 +98,18 @@ class Autopilot:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
             self._events = log
-        self.on_event: Callable[[str, dict], None] | None = None
-        self._logged_events = 0         # supervisor events already in the log
         self._logged_plan = None        # the manoeuvre whose path is in the log
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
         self.calibration = CalibrationService(
             set_params=lambda values, now: self.param_service.set_local(values, now, persist=True), say=self.supervisor.text, armed=lambda: self.supervisor.armed,
             attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
-        self._gyro_off = self._accel_off = (0.0, 0.0, 0.0)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
-        self._take_imu_offsets()
+        self.imu_offsets = ImuOffsets.from_config(cfg.imu)
+        # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
+        self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
+                               log_events=log is not None)
+        self.vehicle.publish_imu_offsets(self.imu_offsets)
+        self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
 
     # ------------------------------------------------------------------ HIL side (hot path)
@@ -184,12 +186,6 @@ class Autopilot:
                                 (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
                                 (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
 
-    def _take_imu_offsets(self) -> None:
-        self._gyro_off = tuple(self.cfg.imu["gyro_offset"])
-        self._accel_off = tuple(self.cfg.imu["accel_offset"])
-        if self.gcs is not None and hasattr(self.gcs, "outputs"):
-            self.gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
-
     def _on_inertial(self, sample_us, imu, gt_rec, now_us):
         """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
         if sample_us is None:
@@ -210,7 +206,7 @@ class Autopilot:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
             if m is not None:
                 self.inertial.absolute(m)
-        (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off     # calibration offsets
+        (ax, ay, az), (gx, gy, gz) = self.imu_offsets.accel, self.imu_offsets.gyro
         f = (imu.xacc - ax, imu.yacc - ay, imu.zacc - az)
         w = (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz)
         # a broken IMU sample is refused (counted): the estimate keeps its state, the sample its reply
@@ -342,42 +338,36 @@ class Autopilot:
             return
         self._new_sample = False
         s = self.state
-        if self.gcs is not None:
-            self.gcs.update_state(s)
-        if now >= self._aux_due:           # telemetry-only bookkeeping, at the GCS side's 250 Hz
+        vehicle = self.vehicle
+        vehicle.publish_state(s)
+        if now >= self._aux_due:           # telemetry-only records, at the GCS side's 250 Hz
             self._aux_due = now + 0.004
             c = self.controller
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)
-            if self.gcs is not None and hasattr(self.gcs, "outputs"):
-                self.gcs.outputs.imu = self._last_imu      # HIGHRES_IMU applies the offsets, if it is on
-            if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
-                self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p,
-                                        c.outer.error, c.f_hat, c.tau_hat, self.supervisor.progress(now))
+            vehicle.publish_battery(BatteryReading.of(self.battery))
+            vehicle.publish_imu(self._last_imu)
+            if self.ref is not None:
+                vehicle.publish_control(ControlOutputs(
+                    self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
+                    c.tau_hat, self.supervisor.progress(now), True))
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
-        events = self.supervisor.events
-        if self.log is not None and len(events) > self._logged_events:
-            for ev in events[self._logged_events:]:
-                value = ev.value.name if hasattr(ev.value, "name") else ev.value
-                rec = {"kind": ev.kind, "value": value}
-                if ev.kind == "text":
-                    rec["severity"] = ev.severity
-                self.log.event("/autopilot/events", now, rec)
-            self._logged_events = len(events)
+        for ev in vehicle.take_log_events():
+            value = ev.value.name if hasattr(ev.value, "name") else ev.value
+            rec = {"kind": ev.kind, "value": value}
+            if ev.kind == "text":
+                rec["severity"] = ev.severity
+            self.log.event("/autopilot/events", now, rec)
         plan = self.supervisor.plan
         if self.recorder is not None and plan is not None and plan is not self._logged_plan:
             self._logged_plan = plan
             self.recorder.record_path(now, plan)
 
     def attach_gcs(self, gcs) -> None:
+        """The GCS side the runner serves (a GcsLink over `self.vehicle`)."""
         self.gcs = gcs
-        if hasattr(gcs, "outputs"):
-            gcs.outputs.battery = self.battery
-            gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
-        if hasattr(gcs, "attach_calibration"):
-            gcs.attach_calibration(self.calibration)
 
     @property
     def _thrust_max(self) -> float:
@@ -408,9 +398,9 @@ class Autopilot:
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
             self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
             self.calibration.config = new_cfg.imu
-            self._take_imu_offsets()
-            if self.gcs is not None and hasattr(self.gcs, "cfg") and hasattr(self.gcs.cfg, "home_lla"):
-                self.gcs.cfg = replace(self.gcs.cfg, home_lla=tuple(new_cfg.home_lla))
+            self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
+            self.vehicle.publish_imu_offsets(self.imu_offsets)
+            self.vehicle.publish_home(new_cfg.home_lla)
         if self.log is not None:
             self.log.event("/autopilot/events", now, {"kind": "param", "name": d.name, "field": d.field,
                                                       "old": old, "new": new})

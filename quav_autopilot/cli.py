@@ -130,7 +130,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
 
     from .app import Autopilot
     from .gcs_endpoint import GcsEndpoint
-    from .link.gcs import GcsConfig, GcsLink
+    from .link.gcs import GcsLink
     from .runner import Stop, run_lockstep, run_realtime
 
     log = None
@@ -154,8 +154,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         if Path(params_file).exists():
             changed = ap.load_params(params_file)
             print(f"quav-autopilot: parameters from {params_file}: {len(changed)} changed", flush=True)
-    gcs = GcsLink(ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
-                  config=GcsConfig(home_lla=tuple(ap.cfg.home_lla)), params=ap.param_service)
+    gcs = GcsLink(ap.vehicle, sysid=cfg.sysid, compid=cfg.compid, params=ap.param_service)
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
         hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)

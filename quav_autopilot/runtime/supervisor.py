@@ -3,7 +3,8 @@
 A pure state machine (no I/O, no clock of its own): commands come in as method calls with the run's
 time and the latest state estimate; `reference(t, state)` gives the guidance reference of this control
 step (or None while the motors must be off or idle); `events` collects what the GCS link reports
-(STATUSTEXT, MISSION_ITEM_REACHED, MISSION_CURRENT changes).
+(STATUSTEXT, MISSION_ITEM_REACHED, MISSION_CURRENT changes) until its owner takes them (`take_events`);
+`status()` is the immutable record of what the vehicle is doing, the mission's phase included.
 
 Modes: HOLD (position hold), TAKEOFF, MISSION, LAND, RTL. Landed states follow MAV_LANDED_STATE. Every
 manoeuvre is a guidance Mission started from where the vehicle is meant to be (the current reference
@@ -76,6 +77,31 @@ class SupervisorConfig:
     fence_check_s: float = 0.05     # s between geofence checks (of state time)
 
 
+class MissionPhase(IntEnum):   # MISSION_STATE (MISSION_CURRENT.mission_state)
+    NOT_STARTED = 2
+    ACTIVE = 3
+    PAUSED = 4
+    COMPLETE = 5
+
+
+@dataclass(frozen=True, slots=True)
+class SupervisorStatus:
+    """What the supervisor is doing, as one immutable record (the GCS side's view of it).
+    flown_items: `Supervisor.flying_replaced_plan`; home: NED of home."""
+
+    mode: Mode
+    armed: bool
+    landed: Landed
+    current_seq: int
+    mission_phase: MissionPhase
+    flown_items: int | None
+    fence_active: bool
+    fence_action: int
+    fence_breach: str | None
+    state_timeout_s: float
+    home: tuple[float, float, float]
+
+
 @dataclass
 class Event:
     kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence"
@@ -102,6 +128,7 @@ class Supervisor:
         self.current_seq = 0
         self.events: list[Event] = []
         self.mission_done = False
+        self.mission_phase = MissionPhase.NOT_STARTED
         self._plan: Mission | None = None   # the manoeuvre in force
         self._plan_t0 = 0.0
         self._plan_seqs: list[int] = []     # wire seq of each guidance item of a MISSION plan
@@ -251,6 +278,17 @@ class Supervisor:
     def text(self, msg: str, severity: int = 6) -> None:
         self.events.append(Event("text", msg, severity))
 
+    def take_events(self) -> list[Event]:
+        """The events since the last call (the list starts empty again: it does not grow for the run)."""
+        events, self.events = self.events, []
+        return events
+
+    def status(self) -> SupervisorStatus:
+        cfg = self.cfg
+        return SupervisorStatus(self.mode, self.armed, self.landed, self.current_seq, self.mission_phase,
+                                self.flying_replaced_plan, self.fence_active, cfg.fence_action,
+                                self.fence_breach, cfg.state_timeout_s, cfg.home)
+
     @property
     def flying_replaced_plan(self) -> int | None:
         """While a mission flies a plan that an upload (or a clear) has since replaced: how many items
@@ -367,6 +405,7 @@ class Supervisor:
         self._flown_count = len(self.plan_items)
         self._start_plan(t, mission, Mode.MISSION, seqs=seqs, lands=lands)
         self._set_current(first)
+        self.mission_phase = MissionPhase.ACTIVE
         return Result.ACCEPTED, "mission started"
 
     def hold(self, t: float, s: VehicleState) -> tuple[Result, str]:
@@ -425,6 +464,8 @@ class Supervisor:
             self._set_current(0)
         else:
             self._plan_replaced_in_flight = True    # current goes to 0 of the new plan when it ends
+        if self.flying_replaced_plan is None:       # a mission in flight keeps its phase (ACTIVE)
+            self.mission_phase = MissionPhase.NOT_STARTED
 
     # ------------------------------------------------------------------ per step
 
@@ -459,6 +500,7 @@ class Supervisor:
             self.mission_done = True
             self.text("mission complete")
             self.events.append(Event("mission_done", True))
+            self.mission_phase = MissionPhase.COMPLETE
 
     def _start_plan(self, t: float, mission: Mission, mode: Mode, seqs: list[int], lands: bool) -> None:
         self._plan, self._plan_t0, self._plan_seqs, self._plan_lands = mission, t, seqs, lands
@@ -475,6 +517,10 @@ class Supervisor:
                 self._set_current(0)
             self.mode = mode
             self.events.append(Event("mode", mode))
+            if mode == Mode.MISSION:
+                self.mission_phase = MissionPhase.ACTIVE
+            elif self.mission_phase == MissionPhase.ACTIVE:
+                self.mission_phase = MissionPhase.PAUSED
 
     def _set_current(self, seq: int) -> None:
         if seq != self.current_seq:

@@ -34,7 +34,7 @@ from quav_autopilot.app import Autopilot
 from quav_autopilot.config import autopilot_config
 from quav_autopilot.control.config import controller_config
 from quav_autopilot.guidance import paper_mission
-from quav_autopilot.link.gcs import GcsConfig, GcsLink
+from quav_autopilot.link.gcs import GcsLink
 from quav_autopilot.runtime.supervisor import Landed, Mode
 from quav_sitl_plant.dynamics import Plant
 from quav_sitl_plant.hil import HilLink
@@ -62,8 +62,7 @@ class InProcessSitl:
         cfg = autopilot_config()
         ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot})
         self.ap = Autopilot(cfg, ctrl, log)
-        self.ap.attach_gcs(GcsLink(self.ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
-                                   config=GcsConfig(home_lla=tuple(cfg.home_lla)), params=self.ap.param_service))
+        self.ap.attach_gcs(GcsLink(self.ap.vehicle, sysid=cfg.sysid, compid=cfg.compid, params=self.ap.param_service))
         self.sysid = cfg.sysid
         vehicle = load_vehicle(inertia=INERTIA, overrides=sc.vehicle_overrides())
         if sc.start == "paper":      # as quav_sitl_plant.runner.make_plant

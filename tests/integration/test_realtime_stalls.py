@@ -21,7 +21,7 @@ from gcs_tools.mission_files import mission_items
 from quav_autopilot.app import Autopilot
 from quav_autopilot.config import autopilot_config
 from quav_autopilot.control.config import controller_config, load_profile
-from quav_autopilot.link.gcs import GcsConfig, GcsLink
+from quav_autopilot.link.gcs import GcsLink
 from quav_autopilot.runner import Stop, run_realtime
 from quav_sitl_plant.dynamics import Plant
 from quav_sitl_plant.hil import HilLink
@@ -123,8 +123,7 @@ def fly(stalls: dict[int, str]):
     sc = load_scenario("S5")
     ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot, **load_profile("robust")})
     ap = Autopilot(cfg, ctrl)
-    ap.attach_gcs(GcsLink(ap.supervisor, sysid=cfg.sysid, compid=cfg.compid,
-                          config=GcsConfig(home_lla=tuple(cfg.home_lla))))
+    ap.attach_gcs(GcsLink(ap.vehicle, sysid=cfg.sysid, compid=cfg.compid))
     clock = HostClock()
     ap.clock_rt = clock
     stop = Stop()

@@ -19,6 +19,7 @@ from gcs_tools import cli
 from gcs_tools import mission_files as mf
 from quav_autopilot.estimation.state import VehicleState
 from quav_autopilot.link.gcs import GcsLink
+from quav_autopilot.vehicle import Vehicle
 from quav_autopilot.link.mission_encoding import mission_from_items
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_protocol import MissionServer
@@ -186,10 +187,11 @@ class FakeVehicle:
 
     def __init__(self, gcs_port: int, p=(0.0, 0.0, -2.0), step: float = 0.01, sysid: int = 1, mission=None):
         self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: mission_from_items(items, start, yaw))
-        self.link = GcsLink(self.sup, sysid=sysid, mission=mission)
+        self.vehicle = Vehicle(self.sup)
+        self.link = GcsLink(self.vehicle, sysid=sysid, mission=mission)
         self.cal_params: dict[str, float] = {}
         self.gyro = (0.01, -0.02, 0.005)     # what its (noise-free) gyro reads at rest
-        self.link.attach_calibration(CalibrationService(
+        self.vehicle.attach_calibration(CalibrationService(
             set_params=lambda values, now: self.cal_params.update(values), say=self.sup.text,
             armed=lambda: self.sup.armed, attitude=lambda: (1.0, 0.0, 0.0, 0.0),
             config={"gyro_cal_s": 2.0, "accel_cal_s": 2.0}))
@@ -223,11 +225,11 @@ class FakeVehicle:
                 self.now += self.step
             s = VehicleState(self.now, self.p, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
             self.sup.observe(s)
-            self.link.update_state(s)
+            self.vehicle.publish_state(s)
             if self.sup.armed:
                 self.sup.reference(self.now, s)
-            if self.link.calibration.active and not self.frozen:
-                self.link.calibration.sample(self.now, (0.0, 0.0, -9.81), self.gyro)
+            if self.vehicle.calibration.active and not self.frozen:
+                self.vehicle.calibration.sample(self.now, (0.0, 0.0, -9.81), self.gyro)
             out = []
             while True:
                 try:

@@ -19,6 +19,8 @@ from quav_autopilot.guidance import LineItem, Mission
 from quav_autopilot.link import gcs, modes
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.gcs import GcsConfig, GcsLink, ParamTable
+from quav_autopilot.link.snapshot import DEFAULT_HOME_LLA
+from quav_autopilot.vehicle import Vehicle
 from quav_autopilot.link.mission_items import MissionItem
 from quav_autopilot.runtime.supervisor import Landed, Mode, Supervisor, SupervisorConfig
 
@@ -40,7 +42,7 @@ except ImportError:         # pragma: no cover
     build_mission = stub_builder
 else:
     def build_mission(items, start, yaw):
-        return mission_from_items(items, start, yaw, GcsConfig().home_lla[:2])
+        return mission_from_items(items, start, yaw, DEFAULT_HOME_LLA[:2])
 
 
 def local_wp(seq, x, y, z):
@@ -59,7 +61,8 @@ class Rig:
 
     def __init__(self, **link_kw):
         self.sup = Supervisor(SupervisorConfig(), build_mission)
-        self.link = GcsLink(self.sup, **link_kw)
+        self.vehicle = Vehicle(self.sup)
+        self.link = GcsLink(self.vehicle, **link_kw)
         self.g = mavlink.MAVLink(None, *GCS)       # GCS-side encoder
         self.vparse = mavlink.MAVLink(None)         # vehicle-side parser
         self.gparse = mavlink.MAVLink(None)         # GCS-side parser
@@ -97,11 +100,11 @@ class Rig:
     def set_state(self, p=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), q=None, omega=(0.0, 0.0, 0.0)):
         s = VehicleState(self.now, tuple(p), tuple(v), q or level(), tuple(omega))
         self.sup.observe(s)
-        self.link.update_state(s)
+        self.vehicle.publish_state(s)
         return s
 
     def heartbeat(self):
-        return self.wire_out([self.link._heartbeat(self.now)])[0]
+        return self.wire_out([self.link.message("HEARTBEAT", self.now)])[0]
 
     def upload(self, items):
         client = MissionClient(*GCS)
@@ -302,7 +305,7 @@ def test_command_int_arm_and_takeoff_frames(rig):
     out = rig.command_int(gcs.MAV_CMD_NAV_TAKEOFF, mi.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=3.0)
     assert ack_of(out, 22).result == ACCEPTED and rig.sup.mode == Mode.TAKEOFF
     assert rig.sup._plan.sample(1e3).p[2] == pytest.approx(-3.0)
-    home_amsl = rig.link.cfg.home_lla[2]
+    home_amsl = rig.link.snap.home.lla[2]
     out = rig.command_int(gcs.MAV_CMD_NAV_TAKEOFF, mi.MAV_FRAME_GLOBAL_INT, z=home_amsl + 4.0)
     assert ack_of(out).result == ACCEPTED
     assert rig.sup._plan.sample(1e3).p[2] == pytest.approx(-4.0, abs=1e-3)
@@ -482,17 +485,17 @@ def test_state_telemetry_fields(rig):
     yaw = math.radians(90.0)
     rig.now = 1.25
     rig.set_state(p=(10.0, -20.0, -5.0), v=(1.0, -2.0, 0.5), q=level(yaw), omega=(0.1, 0.2, 0.3))
-    out = rig.wire_out([rig.link._attitude(rig.now), rig.link._local_position(rig.now),
-                        rig.link._global_position(rig.now)])
+    out = rig.wire_out([rig.link.message("ATTITUDE", rig.now), rig.link.message("LOCAL_POSITION_NED", rig.now),
+                        rig.link.message("GLOBAL_POSITION_INT", rig.now)])
     att, lpos, gpos = out
     assert att.time_boot_ms == 1250 == lpos.time_boot_ms == gpos.time_boot_ms
     assert att.yaw == pytest.approx(yaw) and att.roll == pytest.approx(0.0, abs=1e-6)
     assert (att.rollspeed, att.pitchspeed, att.yawspeed) == pytest.approx((0.1, 0.2, 0.3))
     assert (lpos.x, lpos.y, lpos.z, lpos.vx, lpos.vy, lpos.vz) == pytest.approx((10, -20, -5, 1, -2, 0.5))
-    lat0, lon0, alt0 = rig.link.cfg.home_lla
+    lat0, lon0, alt0 = rig.link.snap.home.lla
     assert gpos.lat == round((lat0 + math.degrees(10.0 / gcs.EARTH_RADIUS)) * 1e7)
     assert gpos.lon < round(lon0 * 1e7)                          # west of home
-    n, e, d = gcs.lla_to_ned(rig.link.cfg.home_lla, (0, 0, 0), gpos.lat / 1e7, gpos.lon / 1e7,
+    n, e, d = gcs.lla_to_ned(rig.link.snap.home.lla, (0, 0, 0), gpos.lat / 1e7, gpos.lon / 1e7,
                              gpos.alt / 1e3)
     assert (n, e, d) == pytest.approx((10.0, -20.0, -5.0), abs=0.02)
     assert gpos.alt == round((alt0 + 5.0) * 1000) and gpos.relative_alt == 5000
@@ -500,13 +503,13 @@ def test_state_telemetry_fields(rig):
 
 
 def test_sys_status_health_follows_the_estimate(rig):
-    (ss,) = rig.wire_out([rig.link._sys_status(0.0)])
+    (ss,) = rig.wire_out([rig.link.message("SYS_STATUS", 0.0)])
     assert ss.onboard_control_sensors_present == gcs.DEFAULT_SENSORS
     assert not ss.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
     assert ss.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
     assert (ss.voltage_battery, ss.current_battery, ss.battery_remaining) == (65535, -1, -1)
     rig.set_state()
-    (ss,) = rig.wire_out([rig.link._sys_status(0.0)])
+    (ss,) = rig.wire_out([rig.link.message("SYS_STATUS", 0.0)])
     # and the geofence's health bit although there is none (MAVProxy says "fence breach" otherwise)
     assert ss.onboard_control_sensors_health == gcs.DEFAULT_SENSORS | gcs.SENSOR_GEOFENCE
     assert not ss.onboard_control_sensors_present & gcs.SENSOR_GEOFENCE
@@ -548,7 +551,7 @@ def test_request_message_autopilot_version_and_home(rig):
     assert ack_of(out, 520).result == ACCEPTED and of_type(out, "AUTOPILOT_VERSION")
     out = rig.command(gcs.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
     (home,) = of_type(out, "HOME_POSITION")
-    lat, lon, alt = rig.link.cfg.home_lla
+    lat, lon, alt = rig.link.snap.home.lla
     assert (home.latitude, home.longitude, home.altitude) == (round(lat * 1e7), round(lon * 1e7),
                                                               round(alt * 1e3))
     assert list(home.q) == [1.0, 0.0, 0.0, 0.0]
@@ -633,7 +636,7 @@ def test_set_mission_current(armed):
 def fly(rig, t0, t1, dt=0.01):
     """Perfect tracking: the state follows the supervisor's reference. Returns what the link sent."""
     sent = []
-    s = rig.link.state
+    s = rig.vehicle.state
     t = t0
     while t < t1:
         rig.now = t
@@ -643,7 +646,7 @@ def fly(rig, t0, t1, dt=0.01):
         else:
             s = VehicleState(t, s.p, (0.0, 0.0, 0.0), s.q, (0.0, 0.0, 0.0))
         rig.sup.observe(s)
-        rig.link.update_state(s)
+        rig.vehicle.publish_state(s)
         sent += rig.tick(t)
         t = round(t + dt, 9)
     return sent
@@ -761,9 +764,9 @@ def calibrating_rig(seconds=1.0):
     rig.params = {}
     svc = CalibrationService(set_params=lambda values, now: rig.params.update(values),
                              say=rig.sup.text, armed=lambda: rig.sup.armed,
-                             attitude=lambda: rig.link.state.q if rig.link.state else None,
+                             attitude=lambda: rig.vehicle.state.q if rig.vehicle.state else None,
                              config={"gyro_cal_s": seconds, "accel_cal_s": seconds})
-    rig.link.attach_calibration(svc)
+    rig.vehicle.attach_calibration(svc)
     rig.svc = svc
     rig.set_state()
     return rig

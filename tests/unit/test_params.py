@@ -349,10 +349,11 @@ def test_preflight_storage_writes_reads_and_resets(tmp_path):
 
 def test_gcs_link_routes_preflight_storage_to_the_service(tmp_path):
     from quav_autopilot.link.gcs import GcsLink
+    from quav_autopilot.vehicle import Vehicle
     from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
 
     rig = Rig()
-    link = GcsLink(Supervisor(SupervisorConfig(), lambda *a: None), params=rig.svc)
+    link = GcsLink(Vehicle(Supervisor(SupervisorConfig(), lambda *a: None)), params=rig.svc)
     rig.svc.storage_path = str(tmp_path / "p.params")
     vparse = mavlink.MAVLink(None)
 
@@ -363,7 +364,7 @@ def test_gcs_link_routes_preflight_storage_to_the_service(tmp_path):
 
     assert command(1.0) == 0 and (tmp_path / "p.params").exists()
     assert command(7.0) == 2                                # not an operation: DENIED
-    assert GcsLink(Supervisor(SupervisorConfig(), lambda *a: None))._commands.get(245) is None
+    assert GcsLink(Vehicle(Supervisor(SupervisorConfig(), lambda *a: None))).commands.handlers.get(245) is None
 
 
 def test_ground_client_downloads_the_list_through_losses():

@@ -8,7 +8,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from quav_autopilot.estimation.state import VehicleState
-from quav_autopilot.link.gcs import GcsConfig, GcsLink
+from quav_autopilot.link.gcs import GcsLink
+from quav_autopilot.link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
+from quav_autopilot.vehicle import Vehicle
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
 from quav_autopilot.telemetry.battery import Battery, BatteryConfig
 
@@ -17,15 +19,15 @@ HOME = (47.397742, 8.545594, 488.0)
 
 def link_with_state(p=(1.0, 2.0, -3.0), v=(0.3, 0.4, -0.5), yaw=0.5):
     sup = Supervisor(SupervisorConfig(), lambda *a: None)
-    link = GcsLink(sup, config=GcsConfig(home_lla=HOME))
+    link = GcsLink(Vehicle(sup, home_lla=HOME))
     q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-    link.update_state(VehicleState(t=1.0, p=p, v=v, q=q, omega=(0.01, 0.02, 0.03)))
+    link.orders.publish_state(VehicleState(t=1.0, p=p, v=v, q=q, omega=(0.01, 0.02, 0.03)))
     return link
 
 
 def one(link, name, now=1.0):
     msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
-    return link._builders[msgid](now)
+    return link.message(msgid, now)
 
 
 def test_position_streams_agree_with_each_other():
@@ -49,7 +51,8 @@ def test_controller_streams_need_its_outputs():
     link = link_with_state()
     assert one(link, "NAV_CONTROLLER_OUTPUT") is None
     assert [one(link, "SERVO_OUTPUT_RAW").servo1_raw] == [0]
-    link.update_outputs((0.25, 0.5, 0.0, 1.0), 6.0, 12.0, (0.1, -0.2, 0.5), (1.0, 5.0, -7.0))
+    link.orders.publish_control(ControlOutputs((0.25, 0.5, 0.0, 1.0), 6.0, 12.0, (0.1, -0.2, 0.5), (1.0, 5.0, -7.0),
+                                               valid=True))
     s = one(link, "SERVO_OUTPUT_RAW")
     assert (s.servo1_raw, s.servo2_raw, s.servo3_raw, s.servo4_raw) == (1250, 1500, 1000, 2000)
     nav = one(link, "NAV_CONTROLLER_OUTPUT")
@@ -71,7 +74,7 @@ def test_battery_drains_with_rotor_power_and_reports_it():
     assert 0.8 < b.remaining < 0.9 and 14.0 < b.voltage_v < 16.8
     assert b.energy_j == pytest.approx(power * 600, rel=1e-3)
     link = link_with_state()
-    link.outputs.battery = b
+    link.orders.publish_battery(BatteryReading.of(b))
     st = one(link, "BATTERY_STATUS")
     assert st.battery_remaining == round(100 * b.remaining) and st.voltages[0] == round(b.voltage_v / 4 * 1000)
     assert st.voltages[4] == 65535 and st.current_consumed == round(b.used_mah)
@@ -84,10 +87,10 @@ def test_highres_imu_is_off_by_default_and_reports_the_calibrated_sample():
     assert link.interval_us("HIGHRES_IMU") is None              # off unless requested, as on PX4
     assert one(link, "HIGHRES_IMU") is None                     # no IMU sample yet
     from types import SimpleNamespace
-    link.outputs.imu = SimpleNamespace(time_usec=1_234_000, xacc=0.1, yacc=0.2, zacc=-9.7, xgyro=0.01, ygyro=0.02,
+    link.orders.publish_imu(SimpleNamespace(time_usec=1_234_000, xacc=0.1, yacc=0.2, zacc=-9.7, xgyro=0.01, ygyro=0.02,
                                        zgyro=0.03, xmag=0.2, ymag=0.0, zmag=0.4, abs_pressure=1013.0,
-                                       diff_pressure=0.0, pressure_alt=12.0, temperature=25.0, fields_updated=0xFFFF)
-    link.outputs.imu_offsets = ((0.05, 0.0, 0.1), (0.0, 0.0, 0.01))       # raw minus the calibration
+                                       diff_pressure=0.0, pressure_alt=12.0, temperature=25.0, fields_updated=0xFFFF))
+    link.orders.publish_imu_offsets(ImuOffsets((0.05, 0.0, 0.1), (0.0, 0.0, 0.01)))   # raw minus the calibration
     m = mavlink.MAVLink(None).decode(bytearray(link.encode(one(link, "HIGHRES_IMU"))))
     assert m.time_usec == 1_234_000 and (m.xacc, m.zacc, m.zgyro) == pytest.approx((0.05, -9.8, 0.02))
     assert (m.abs_pressure, m.pressure_alt, m.temperature) == pytest.approx((1013.0, 12.0, 25.0))

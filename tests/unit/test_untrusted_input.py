@@ -185,6 +185,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from quav_autopilot.estimation.state import VehicleState  # noqa: E402
 from quav_autopilot.link.gcs import GcsLink  # noqa: E402
+from quav_autopilot.link.snapshot import BatteryReading, ControlOutputs  # noqa: E402
+from quav_autopilot.vehicle import Vehicle  # noqa: E402
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig  # noqa: E402
 from quav_autopilot.telemetry.battery import Battery  # noqa: E402
 
@@ -198,7 +200,8 @@ class GcsRig:
 
     def __init__(self):
         self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: None)
-        self.link = GcsLink(self.sup)
+        self.vehicle = Vehicle(self.sup)
+        self.link = GcsLink(self.vehicle)
         self.g = mavlink.MAVLink(None, *GCS)
         self.vparse, self.gparse = mavlink.MAVLink(None), mavlink.MAVLink(None)
         self.now = 0.0
@@ -230,13 +233,13 @@ def test_every_message_packs_at_any_time_the_clock_can_show(now):
     rig.now = now
     s = VehicleState(now, (1e5, -1e5, 1e5), (1e5, -1e5, 1e5), (1.0, 0.0, 0.0, 0.0), (1e5, 1e5, 1e5))
     rig.sup.observe(s)
-    rig.link.update_state(s)
-    rig.link.outputs.battery = Battery()
-    rig.link.update_outputs((0.5,) * 4, 10.0, 20.0, (0.0, 0.0, 0.0), (-1e5, 1e5, -1e5), (1e5,) * 3, (0.0,) * 3,
-                            (0.0,) * 3, (now, now, 1.0))
+    rig.vehicle.publish_state(s)
+    rig.vehicle.publish_battery(BatteryReading.of(Battery()))
+    rig.vehicle.publish_control(ControlOutputs((0.5,) * 4, 10.0, 20.0, (0.0, 0.0, 0.0), (-1e5, 1e5, -1e5), (1e5,) * 3,
+                                               (0.0,) * 3, (0.0,) * 3, (now, now, 1.0), True))
     (ts,) = [m for m in rig.send(rig.g.timesync_encode(0, 123)) if m.get_type() == "TIMESYNC"]    # answered
     assert ts.tc1 == INT64_MAX and ts.ts1 == 123
-    for msgid in list(rig.link._streams):                        # every stream at 1 kHz, one tick
+    for msgid in list(rig.link.telemetry.table.groups):                        # every stream at 1 kHz, one tick
         rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 1000)
     names = {m.get_type() for m in rig.wire_out(rig.link.tick(now))}
     assert {"TIMESYNC", "SYSTEM_TIME", "GPS_RAW_INT", "ALTITUDE", "DEBUG_VECT", "SERVO_OUTPUT_RAW"} <= names, names
@@ -284,12 +287,12 @@ def bounded_sampling(monkeypatch):
 
 def fenced_armed_rig() -> GcsRig:
     rig = GcsRig()
-    home = rig.link.cfg.home_lla[:2]
+    home = rig.link.snap.home.lla[:2]
     rig.sup.build_mission = lambda items, start, yaw: mission_from_items(items, start, yaw, home)
     rig.sup.set_fence(Geofence((Zone(True, center=(0.0, 0.0), radius=50.0),)))
     s = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     rig.sup.observe(s)
-    rig.link.update_state(s)
+    rig.vehicle.publish_state(s)
     assert [m.result for m in rig.command(MAV_CMD_COMPONENT_ARM_DISARM, 1) if m.get_type() == "COMMAND_ACK"] == [0]
     return rig
 
@@ -356,7 +359,6 @@ def test_a_waypoint_whose_motion_would_outlast_the_duration_cap_is_refused_when_
 
 # ---------------------------------------------------------------------------------------- the run loops
 
-from quav_autopilot.link.gcs import GcsConfig  # noqa: E402
 from quav_autopilot.runner import Stop, run_lockstep  # noqa: E402
 
 
@@ -407,8 +409,7 @@ class Events:
 def test_the_lockstep_loop_survives_an_exception_in_on_hil_handle_tick_and_encode():
     rig = HilRig("odometry")
     ap = rig.ap
-    ap.attach_gcs(GcsLink(ap.supervisor, sysid=ap.cfg.sysid, compid=ap.cfg.compid,
-                          config=GcsConfig(home_lla=tuple(ap.cfg.home_lla)), params=ap.param_service))
+    ap.attach_gcs(GcsLink(ap.vehicle, sysid=ap.cfg.sysid, compid=ap.cfg.compid, params=ap.param_service))
     ap.log = Events()
     stop = Stop()
     hil = ScriptedHil(rig, stop, 200)
