@@ -63,7 +63,8 @@ class Autopilot:
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
-        self.parser = FrameParser(stream=cfg.transport == "tcp")    # TCP is a byte stream
+        # TCP is a byte stream; frames are decoded here, only those the step uses (once each)
+        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False)
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
