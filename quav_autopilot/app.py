@@ -10,6 +10,7 @@ integrates its step.
 from __future__ import annotations
 
 import os
+from enum import Enum
 
 from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
@@ -45,19 +46,12 @@ class Autopilot:
         self.cfg = cfg
         self.ctrl_cfg = ctrl_cfg
         self.controller = FlightController(ctrl_cfg)
-        sup = dict(cfg.supervisor)
-        self.idle = sup.pop("idle_command")
-        self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
-        self.supervisor = Supervisor(
-            SupervisorConfig(**sup),
-            lambda items, start, yaw: mission_from_items(items, start, yaw, self.cfg.home_lla[:2],
-                                                         **self._speeds))
-        self.params = ParamStore(
-            {"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
-            {"controller": lambda raw: controller_config(raw, "parameters"),
-             "autopilot": lambda raw: autopilot_config(raw, "parameters", instance=cfg.instance)})
-        self.param_service = ParamService(self.params, armed=lambda: self.supervisor.armed,
-                                          on_change=self._param_changed, say=self.supervisor.text)
+        sup = self._take_supervisor_section(cfg)
+        self.supervisor = Supervisor(SupervisorConfig(**sup), self._build_mission)
+        self.params = ParamStore({"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
+                                 {"controller": self._controller_config, "autopilot": self._autopilot_config})
+        self.param_service = ParamService(self.params, armed=self._armed, on_change=self._param_changed,
+                                          say=self.supervisor.text)
         self.clock = SimClock()
         self.clock_rt = MonotonicClock() if not cfg.lockstep else None
         self.new_state = False
@@ -98,12 +92,11 @@ class Autopilot:
         if log is not None:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
-            self._events = log
         self._logged_plan = None        # the manoeuvre whose path is in the log
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
-        self.calibration = CalibrationService(
-            set_params=lambda values, now: self.param_service.set_local(values, now, persist=True), say=self.supervisor.text, armed=lambda: self.supervisor.armed,
-            attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
+        self.calibration = CalibrationService(set_params=self._set_params_persisted, say=self.supervisor.text,
+                                              armed=self._armed, attitude=self._attitude, config=cfg.imu,
+                                              g=ctrl_cfg.g)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
         self.imu_offsets = ImuOffsets.from_config(cfg.imu)
         # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
@@ -112,6 +105,35 @@ class Autopilot:
         self.vehicle.publish_imu_offsets(self.imu_offsets)
         self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
+
+    # ------------------------------------------------------------------ what the services are given
+
+    def _take_supervisor_section(self, cfg: AutopilotConfig) -> dict:
+        """The [supervisor] section minus what the autopilot keeps itself (idle command, plan speeds)."""
+        sup = dict(cfg.supervisor)
+        self.idle = sup.pop("idle_command")
+        self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+        return sup
+
+    def _build_mission(self, items, start, yaw):
+        """The supervisor's mission builder: wire items -> a guidance plan, about home, at our speeds."""
+        return mission_from_items(items, start, yaw, self.cfg.home_lla[:2], **self._speeds)
+
+    @staticmethod
+    def _controller_config(raw) -> ControllerConfig:
+        return controller_config(raw, "parameters")
+
+    def _autopilot_config(self, raw) -> AutopilotConfig:
+        return autopilot_config(raw, "parameters", instance=self.cfg.instance)
+
+    def _armed(self) -> bool:
+        return self.supervisor.armed
+
+    def _attitude(self):
+        return self.state.q if self.state is not None else None
+
+    def _set_params_persisted(self, values: dict, now: float) -> str | None:
+        return self.param_service.set_local(values, now, persist=True)
 
     # ------------------------------------------------------------------ HIL side (hot path)
 
@@ -122,10 +144,13 @@ class Autopilot:
     def on_hil(self, data: bytes, now_us: int | None = None) -> bytes | None:
         """Take one HIL datagram. Lockstep (now_us None): HIL_SENSOR.time_usec is the clock, the control
         step runs and the actuator reply is returned. Real time: the state is stamped with the runner's
-        now_us and nothing else happens (control runs on the runner's clock via control_tick)."""
+        now_us and nothing else happens (control runs on the runner's clock via control_tick).
+
+        The state comes from the state record (ground truth or odometry) at the sample's time, or, for
+        "ground_truth_imu", from the IMU sample propagated and the ground truth correcting it
+        (`_inertial_step`); everything else is the same for every source."""
         sample_us = None
         state_rec = None
-        imu = None
         sysid = self.cfg.sysid
         gt_source = self.cfg.state_source != "odometry"
         for frame in self.parser.feed(data):
@@ -139,17 +164,24 @@ class Autopilot:
                 self._last_imu = hs
                 if self.calibration.active:
                     self._calibration_sample(hs)
-                if self.inertial is not None:
-                    imu = hs
             elif mid == MSG_ID_ODOMETRY and self.cfg.state_source == "odometry":
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
-        if self.inertial is not None:
-            return self._on_inertial(sample_us, imu, state_rec, now_us)
+        inertial = self.inertial is not None
         if now_us is not None:
+            if inertial:                      # the IMU sample makes the state: nothing without one
+                if sample_us is None:         # (new_state is left as it was, as it always has been)
+                    return None
+                local = self.sync.local_us(sample_us, now_us)
+                if local is None:             # a forward jump: dropped (counted by the sync)
+                    self.new_state = False
+                else:
+                    self.sensor_samples += 1
+                    self._inertial_step(local * 1e-6, state_rec)
+                return None
             self.new_state = False
             if state_rec is not None:
                 local = self.sync.local_us(state_rec.time_usec, now_us)     # None: a forward jump, dropped
@@ -158,15 +190,17 @@ class Autopilot:
                 self.sensor_samples += 1
             return None
         if sample_us is None:
-            if state_rec is not None:         # a state without a sample: checked and counted, kept as latest
-                self._take_state(state_rec, self.clock.now)
+            if state_rec is not None and not inertial:   # a state without a sample: checked and counted,
+                self._take_state(state_rec, self.clock.now)   # kept as latest
             return None
         if not self.clock.set(sample_us):
             self._time_refused(sample_us)
             return None
         self.sensor_samples += 1
         t = self.clock.now
-        if state_rec is not None:
+        if inertial:
+            self._inertial_step(t, state_rec)
+        elif state_rec is not None:
             self._take_state(state_rec, t)
         if self.control_group.due(self.clock.now_us):
             self._control(t)
@@ -187,26 +221,14 @@ class Autopilot:
                                 (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
                                 (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
 
-    def _on_inertial(self, sample_us, imu, gt_rec, now_us):
-        """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
-        if sample_us is None:
-            return None
-        if now_us is None:
-            if not self.clock.set(sample_us):
-                self._time_refused(sample_us)
-                return None
-            t = self.clock.now
-        else:
-            local = self.sync.local_us(sample_us, now_us)
-            if local is None:                   # a forward jump: dropped (counted by the sync)
-                self.new_state = False
-                return None
-            t = local * 1e-6
-        self.sensor_samples += 1
+    def _inertial_step(self, t: float, gt_rec) -> None:
+        """"ground_truth_imu": the latest IMU sample propagates the state to t, a ground-truth sample
+        corrects it."""
         if gt_rec is not None:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
             if m is not None:
                 self.inertial.absolute(m)
+        imu = self._last_imu
         (ax, ay, az), (gx, gy, gz) = self.imu_offsets.accel, self.imu_offsets.gyro
         f = (imu.xacc - ax, imu.yacc - ay, imu.zacc - az)
         w = (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz)
@@ -216,12 +238,6 @@ class Autopilot:
         if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
             self.state = s
             self.new_state = True
-        if now_us is not None:
-            return None
-        if self.control_group.due(self.clock.now_us):
-            self._control(t)
-        self._new_sample = True
-        return self.actuator_message(sample_us)
 
     def _take_state(self, rec, t: float) -> bool:
         """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
@@ -356,7 +372,7 @@ class Autopilot:
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
         for ev in vehicle.take_log_events():
-            value = ev.value.name if hasattr(ev.value, "name") else ev.value
+            value = ev.value.name if isinstance(ev.value, Enum) else ev.value
             rec = {"kind": ev.kind, "value": value}
             if ev.kind == "text":
                 rec["severity"] = ev.severity
@@ -380,7 +396,7 @@ class Autopilot:
     def _param_changed(self, d: ParamDef, old: float, new: float, now: float) -> None:
         """A parameter set was accepted: fly it from the next control step on, and log it."""
         if d.config == "controller":
-            cfg = controller_config(self.params.raw("controller"), "parameters")
+            cfg = self._controller_config(self.params.raw("controller"))
             if d.live:
                 self.controller.retune(cfg)
             else:                                   # disarmed only (the store sees to it)
@@ -391,10 +407,8 @@ class Autopilot:
             self.ctrl_cfg = cfg
         else:
             from dataclasses import fields, replace
-            new_cfg = autopilot_config(self.params.raw("autopilot"), "parameters", instance=self.cfg.instance)
-            sup = dict(new_cfg.supervisor)
-            self.idle = sup.pop("idle_command")
-            self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+            new_cfg = self._autopilot_config(self.params.raw("autopilot"))
+            sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
             self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
@@ -439,7 +453,7 @@ class Autopilot:
             "loop_errors": dict(self.loop_errors),
             "last_loop_error": self.last_loop_error,
             "state_source": self.source_stats.as_dict(),
-            "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),
+            "hil_parser": self.parser.stats.as_dict(),
             "control_runs": self.control_group.runs,
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,

@@ -35,6 +35,7 @@ class Vehicle:
         self.imu_offsets = ImuOffsets()
         self.battery: BatteryReading | None = None
         self.home_lla = tuple(home_lla)
+        self._home = Home(self.home_lla, supervisor.cfg.home)
         self._gcs_events: deque[Event] = deque(maxlen=GCS_EVENT_BACKLOG)
         self._log_events: list[Event] | None = [] if log_events else None
 
@@ -68,8 +69,11 @@ class Vehicle:
     def snapshot(self) -> Snapshot:
         sup = self.sup
         cal = self.calibration
-        return Snapshot(self.state, self.control, sup.status(), self.imu, self.imu_offsets,
-                        Home(self.home_lla, sup.cfg.home), self.battery, cal is not None and bool(cal.running))
+        home = self._home
+        if home.lla is not self.home_lla or home.ned is not sup.cfg.home:
+            home = self._home = Home(self.home_lla, sup.cfg.home)
+        return Snapshot(self.state, self.control, sup.status(), self.imu, self.imu_offsets, home, self.battery,
+                        cal is not None and cal.run is not None)
 
     def _pull_events(self) -> None:
         new = self.sup.take_events()

@@ -1,8 +1,9 @@
 """State sources: turn what arrives on the HIL link into the VehicleState the controller consumes.
 
 mocap (ODOMETRY: position, attitude, velocity and body rates, as a motion-capture system gives them) and
-ground truth (HIL_STATE_QUATERNION) are taken as they are; an estimator on HIL_SENSOR + HIL_GPS will be
-a third source with the same output, so control code never changes. Samples that are not finite, have a
+ground truth (HIL_STATE_QUATERNION) are taken as they are; the IMU-aided source ("ground_truth_imu",
+estimation/inertial.py) propagates HIL_SENSOR between ground-truth corrections, with the same output, so
+control code never changes. Samples that are not finite, have a
 non-unit quaternion or positions beyond any plausible flight are refused and counted, never used; so
 are IMU samples (HIL_SENSOR, for the IMU-aided source) that are not finite or beyond any real IMU's
 range (`imu_refused`).

@@ -45,7 +45,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from quav_wire.ints import time_ns
 
 from . import mission_items as mi
-from . import modes, streams
+from . import modes
 from .commands import Command, CommandServer, Peer
 from .fence_encoding import check_fence
 from .mavlink_ids import *  # noqa: F401,F403  (the MAVLink numbers, re-exported for this module's callers)
@@ -242,7 +242,7 @@ class GcsLink:
             out = []
             if name in ("COMMAND_LONG", "COMMAND_INT"):
                 out = self.commands.failed(msg.command, src)
-        out.extend(self._events_out(now))
+        out.extend(self._events_out(now, True))
         return self._sending(out)
 
     def _dispatch(self, name: str, msg, now: float, src: Peer) -> list:
@@ -323,10 +323,11 @@ class GcsLink:
         """Messages due at `now`: protocol retries, supervisor events, then the streams that are due."""
         self._refresh()
         out = self.mission.tick(now)
-        answers = self.commands.tick(now) if self.commands.jobs else []
+        jobs = bool(self.commands.jobs)
+        answers = self.commands.tick(now) if jobs else []
         out.extend(self.params.tick(now))
         # what a job said while finishing (its result text) goes out before the job's final ACK
-        out.extend(self._events_out(now))
+        out.extend(self._events_out(now, jobs))
         out.extend(answers)
         out.extend(self.telemetry.due(now, {m.get_msgId() for m in out}))
         return self._sending(out)
@@ -338,10 +339,12 @@ class GcsLink:
         self.sent += len(out)
         return out
 
-    def _events_out(self, now: float) -> list:
-        """The supervisor's events since the last call, as messages (on a fresh snapshot)."""
+    def _events_out(self, now: float, acted: bool) -> list:
+        """The supervisor's events since the last call, as messages, on a fresh snapshot when there are
+        any or the link `acted` (passed orders on: they may change the status without an event)."""
         events = self.orders.take_events()
-        self._refresh()
+        if events or acted:
+            self._refresh()
         out: list = []
         heartbeat = ext_state = False
         current, self._current_dirty = self._current_dirty, False

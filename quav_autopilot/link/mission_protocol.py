@@ -16,11 +16,11 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from . import mission_items as mi
+from .mavlink_ids import MAV_SEVERITY_WARNING
 from .mission_items import MissionItem, MissionItemError
 from .mission_validation import ItemValidator
 
 Peer = tuple[int, int]
-MAV_SEVERITY_WARNING = 4
 
 
 @dataclass(frozen=True, slots=True)

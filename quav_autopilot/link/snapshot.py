@@ -1,5 +1,7 @@
 """What the GCS side sees of the vehicle, and what it may ask of it (PX4's uORB idea, without threads).
 
+The records are named tuples: immutable, and cheap enough to build at the GCS side's 250 Hz.
+
 The autopilot publishes immutable records (`quav_autopilot/vehicle.py`); every GCS-side service reads
 one `Snapshot` of them, taken when the GCS side runs (each `GcsLink.handle`/`tick`, and again after an
 order), and nothing on the GCS side reaches into the autopilot. Orders go back through `Orders`, the one
@@ -7,8 +9,7 @@ narrow interface, executed at once (the same point of the step as the command th
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from ..estimation.state import VehicleState
 from ..runtime.supervisor import Event, SupervisorStatus
@@ -17,8 +18,7 @@ from ..runtime.supervisor import Event, SupervisorStatus
 DEFAULT_HOME_LLA = (47.397742, 8.545594, 488.0)
 
 
-@dataclass(frozen=True, slots=True)
-class ControlOutputs:
+class ControlOutputs(NamedTuple):
     """What the controller did at its last step: rotor commands u in 0..1 (the wire's normalisation,
     omega = u * omega_max), collective thrust and its maximum [N], the desired attitude [rad], the
     reference position (NED), the tracking error, the estimated force and torque, and the plan's progress
@@ -36,8 +36,7 @@ class ControlOutputs:
     valid: bool = False
 
 
-@dataclass(frozen=True, slots=True)
-class BatteryReading:
+class BatteryReading(NamedTuple):
     """The simulated battery's state (telemetry.battery.Battery) at one instant."""
 
     voltage_v: float
@@ -52,8 +51,7 @@ class BatteryReading:
         return cls(b.voltage_v, b.current_a, b.remaining, b.used_mah, b.energy_j, b.cfg.cells)
 
 
-@dataclass(frozen=True, slots=True)
-class ImuOffsets:
+class ImuOffsets(NamedTuple):
     """The IMU calibration: raw minus offset is the calibrated sample (accel [m/s^2], gyro [rad/s])."""
 
     accel: tuple = (0.0, 0.0, 0.0)
@@ -65,16 +63,14 @@ class ImuOffsets:
         return cls(tuple(imu["accel_offset"]), tuple(imu["gyro_offset"]))
 
 
-@dataclass(frozen=True, slots=True)
-class Home:
+class Home(NamedTuple):
     """Home: geodetic (lat, lon [deg], alt AMSL [m]) and local NED [m] (the ground below the start)."""
 
     lla: tuple = DEFAULT_HOME_LLA
     ned: tuple = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
-class Snapshot:
+class Snapshot(NamedTuple):
     """One consistent view of the vehicle. state: the latest estimate (None before the first);
     imu: the latest raw HIL_SENSOR record (None before the first); battery: None without one."""
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 from ..estimation.state import VehicleState
 from ..guidance import LineItem, Mission
@@ -84,8 +84,7 @@ class MissionPhase(IntEnum):   # MISSION_STATE (MISSION_CURRENT.mission_state)
     COMPLETE = 5
 
 
-@dataclass(frozen=True, slots=True)
-class SupervisorStatus:
+class SupervisorStatus(NamedTuple):
     """What the supervisor is doing, as one immutable record (the GCS side's view of it).
     flown_items: `Supervisor.flying_replaced_plan`; home: NED of home."""
 
@@ -280,7 +279,9 @@ class Supervisor:
 
     def take_events(self) -> list[Event]:
         """The events since the last call (the list starts empty again: it does not grow for the run)."""
-        events, self.events = self.events, []
+        events = self.events
+        if events:
+            self.events = []
         return events
 
     def status(self) -> SupervisorStatus:
