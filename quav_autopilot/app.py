@@ -39,6 +39,8 @@ from .vehicle import Vehicle
 os.environ.setdefault("MAVLINK20", "1")
 
 _PLAN_MODES = (Mode.MISSION, Mode.TAKEOFF, Mode.LAND, Mode.RTL)
+#: The GCS side runs at 250 Hz: the runner serves it on this grid, the telemetry records are published on it.
+GCS_PERIOD_US = 4000
 
 
 class Autopilot:
@@ -358,7 +360,7 @@ class Autopilot:
         vehicle = self.vehicle
         vehicle.publish_state(s)
         if now >= self._aux_due:           # telemetry-only records, at the GCS side's 250 Hz
-            self._aux_due = now + 0.004
+            self._aux_due = now + GCS_PERIOD_US / 1e6
             c = self.controller
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)

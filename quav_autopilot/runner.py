@@ -6,11 +6,10 @@ import time
 
 from quav_config.outcomes import RunOutcome
 
-from .app import Autopilot
+from .app import GCS_PERIOD_US, Autopilot
 from .gcs_endpoint import GcsEndpoint
 
 EXIT_OK, EXIT_SILENT = RunOutcome.STOPPED.code, RunOutcome.TIMEOUT.code   # stopped by a signal; plant silent
-GCS_PERIOD_US = 4000     # the GCS side (incoming commands, telemetry streams) is served at 250 Hz
 
 # The loops never die on one message: an exception out of on_hil, the GCS side's handle/tick or an encode
 # is counted (Autopilot.loop_errors, by where), logged as an /autopilot/events "loop_error" record (the
