@@ -56,7 +56,7 @@ from .mission_protocol import MissionServer
 from .params import MESSAGE_TYPES as _PARAM_TYPES, ParamTable
 from .snapshot import Orders, Snapshot
 from .statustext import StatusText
-from .streams import EARTH_RADIUS, lla_to_ned, ned_to_lla  # noqa: F401  (re-exported)
+from .streams import lla_to_ned, ned_to_lla  # noqa: F401  (re-exported)
 from .telemetry import QUERY_COMMANDS, Telemetry
 from .vehicle_commands import VehicleCommands
 

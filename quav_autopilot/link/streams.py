@@ -14,8 +14,8 @@ TAU_HAT, PROGRESS together), HIGHRES_IMU off (the calibrated IMU, on request, as
 AUTOPILOT_VERSION and GPS_GLOBAL_ORIGIN only on request. Streams run on fixed grids of integer
 microseconds (`RateGroup`), so they never drift.
 
-GLOBAL_POSITION_INT, GPS_RAW_INT and HOME_POSITION are a flat-earth projection of NED about home
-(`ned_to_lla`). GPS_RAW_INT reports the estimate as a 3D fix (the state comes from mocap in SITL:
+GLOBAL_POSITION_INT, GPS_RAW_INT and GPS_GLOBAL_ORIGIN map NED about home by quav_wire.geodesy, as
+missions do (`ned_to_lla`); HOME_POSITION carries home's geodetic position as given. GPS_RAW_INT reports the estimate as a 3D fix (the state comes from mocap in SITL:
 accuracies are the configured ones, not measured). SYSTEM_TIME carries time_unix_usec 0 (unknown: the
 vehicle runs on simulated time and never reads the wall clock).
 """
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+from quav_wire.geodesy import alt_amsl, down_from_amsl, global_from_ned, ned_from_global
 from quav_wire.ints import INT16, INT32, UINT16, boot_ms, clamp_int, time_ns, time_us
 
 from ..control.euler_model import euler_from_quaternion
@@ -39,8 +40,6 @@ from .mavlink_ids import (MAV_AUTOPILOT_PX4, MAV_STATE_ACTIVE, MAV_STATE_BOOT, M
                           MSG_SERVO_OUTPUT_RAW, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_TIMESYNC, MSG_VFR_HUD,
                           ESTIMATE_BITS, SENSOR_GEOFENCE, UINT16_MAX, message_id)
 from .snapshot import Snapshot
-
-EARTH_RADIUS = 6378137.0   # m, WGS-84 equatorial (flat-earth projection about home)
 
 #: Default telemetry rates [Hz] by message id (0: off until requested).
 DEFAULT_RATES_HZ: dict[int, float] = {
@@ -68,21 +67,17 @@ DEBUG_VECTS = ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS")
 
 
 def ned_to_lla(home_lla: tuple[float, float, float], home_ned, p) -> tuple[float, float, float]:
-    """Flat-earth geodetic position (lat, lon [deg], alt AMSL [m]) of NED point `p`, home at `home_ned`."""
-    lat0, lon0, alt0 = home_lla
-    dn, de = p[0] - home_ned[0], p[1] - home_ned[1]
-    lat = lat0 + math.degrees(dn / EARTH_RADIUS)
-    lon = lon0 + math.degrees(de / (EARTH_RADIUS * math.cos(math.radians(lat0))))
-    return lat, lon, alt0 + (home_ned[2] - p[2])
+    """Geodetic position (lat, lon [deg], alt AMSL [m]) of NED point `p`, home (at `home_lla`) at
+    `home_ned`: quav_wire.geodesy's map about home, the one missions and the plant's GPS use."""
+    lat, lon = global_from_ned(p[0] - home_ned[0], p[1] - home_ned[1], home_lla)
+    return lat, lon, alt_amsl(home_lla[2], p[2] - home_ned[2])
 
 
 def lla_to_ned(home_lla: tuple[float, float, float], home_ned, lat: float, lon: float,
                alt: float) -> tuple[float, float, float]:
     """Inverse of `ned_to_lla`."""
-    lat0, lon0, alt0 = home_lla
-    n = math.radians(lat - lat0) * EARTH_RADIUS
-    e = math.radians(lon - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0))
-    return home_ned[0] + n, home_ned[1] + e, home_ned[2] - (alt - alt0)
+    n, e = ned_from_global(lat, lon, home_lla)
+    return home_ned[0] + n, home_ned[1] + e, home_ned[2] + down_from_amsl(home_lla[2], alt)
 
 
 # ---------------------------------------------------------------------------------------- helpers
