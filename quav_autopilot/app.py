@@ -1,18 +1,20 @@
 """The autopilot: state source -> supervisor (modes, mission) -> flight controller -> actuator message.
 
-`Autopilot` owns no socket and reads no clock: the runner hands it HIL datagrams (`on_hil`) and GCS
-datagrams (`on_gcs`) and sends what comes back. In lockstep the run's clock is HIL_SENSOR.time_usec;
-in real time the runner passes its monotonic time to `control_tick`. Work is split so that the actuator
-reply goes out first (`on_hil` returns it) and the bookkeeping (`after_step`: logging, telemetry, GCS
-events) runs while the plant integrates its step.
+`Autopilot` owns no socket and reads no clock: the runner hands it HIL datagrams (`on_hil`) and sends
+what comes back; it serves the GCS side (`gcs`, a link.gcs.GcsLink over `vehicle`) between steps. In
+lockstep the run's clock is HIL_SENSOR.time_usec; in real time the runner passes its monotonic time to
+`control_tick`. Work is split so that the actuator reply goes out first (`on_hil` returns it) and the
+bookkeeping (`after_step`: logging, the records published for the GCS side) runs while the plant
+integrates its step.
 """
 from __future__ import annotations
 
 import os
-from typing import Callable
+from enum import Enum
 
 from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
+from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
@@ -20,7 +22,10 @@ from .control.config import ControllerConfig, controller_config
 from .estimation.sources import PositionSmoother, SourceStats, from_ground_truth, from_odometry, imu_usable
 from .estimation.inertial import InertialAided
 from .estimation.state import VehicleState
+from .link.mavlink_ids import MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR
 from .link.mission_encoding import mission_from_items
+from .link.modes import MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
@@ -29,15 +34,13 @@ from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
 from .telemetry.battery import Battery
 from .telemetry.tracking_stats import TrackingStats
+from .vehicle import Vehicle
 
 os.environ.setdefault("MAVLINK20", "1")
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_AUTO_ENABLED = 4
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP = 1
-MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4 = 2, 12
 _PLAN_MODES = (Mode.MISSION, Mode.TAKEOFF, Mode.LAND, Mode.RTL)
+#: The GCS side runs at 250 Hz: the runner serves it on this grid, the telemetry records are published on it.
+GCS_PERIOD_US = 4000
 
 
 class Autopilot:
@@ -45,25 +48,19 @@ class Autopilot:
         self.cfg = cfg
         self.ctrl_cfg = ctrl_cfg
         self.controller = FlightController(ctrl_cfg)
-        sup = dict(cfg.supervisor)
-        self.idle = sup.pop("idle_command")
-        self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
-        self.supervisor = Supervisor(
-            SupervisorConfig(**sup),
-            lambda items, start, yaw: mission_from_items(items, start, yaw, self.cfg.home_lla[:2],
-                                                         **self._speeds))
-        self.params = ParamStore(
-            {"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
-            {"controller": lambda raw: controller_config(raw, "parameters"),
-             "autopilot": lambda raw: autopilot_config(raw, "parameters", instance=cfg.instance)})
-        self.param_service = ParamService(self.params, armed=lambda: self.supervisor.armed,
-                                          on_change=self._param_changed, say=self.supervisor.text)
+        sup = self._take_supervisor_section(cfg)
+        self.supervisor = Supervisor(SupervisorConfig(**sup), self._build_mission)
+        self.params = ParamStore({"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
+                                 {"controller": self._controller_config, "autopilot": self._autopilot_config})
+        self.param_service = ParamService(self.params, armed=self._armed, on_change=self._param_changed,
+                                          say=self.supervisor.text)
         self.clock = SimClock()
         self.clock_rt = MonotonicClock() if not cfg.lockstep else None
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
-        self.parser = FrameParser(stream=cfg.transport == "tcp")    # TCP is a byte stream
+        # TCP is a byte stream; frames are decoded here, only those the step uses (once each)
+        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False)
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
@@ -90,25 +87,55 @@ class Autopilot:
         self._mission_t0: float | None = None
         self._last_mission_summary: dict | None = None
         self._new_sample = False
-        self.gcs = None           # set by attach_gcs (the GcsLink)
+        self.gcs = None           # the GCS side the runner serves (attach_gcs)
         self.recorder = None
         self.log = log
         self.log_group = RateGroup("log", cfg.log_rate_hz) if log is not None and cfg.log_rate_hz > 0 else None
         if log is not None:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
-            self._events = log
-        self.on_event: Callable[[str, dict], None] | None = None
-        self._logged_events = 0         # supervisor events already in the log
         self._logged_plan = None        # the manoeuvre whose path is in the log
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
-        self.calibration = CalibrationService(
-            set_params=lambda values, now: self.param_service.set_local(values, now, persist=True), say=self.supervisor.text, armed=lambda: self.supervisor.armed,
-            attitude=lambda: self.state.q if self.state is not None else None, config=cfg.imu, g=ctrl_cfg.g)
-        self._gyro_off = self._accel_off = (0.0, 0.0, 0.0)
+        self.calibration = CalibrationService(set_params=self._set_params_persisted, say=self.supervisor.text,
+                                              armed=self._armed, attitude=self._attitude, config=cfg.imu,
+                                              g=ctrl_cfg.g)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
-        self._take_imu_offsets()
+        self.imu_offsets = ImuOffsets.from_config(cfg.imu)
+        # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
+        self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
+                               log_events=log is not None)
+        self.vehicle.publish_imu_offsets(self.imu_offsets)
+        self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
+
+    # ------------------------------------------------------------------ what the services are given
+
+    def _take_supervisor_section(self, cfg: AutopilotConfig) -> dict:
+        """The [supervisor] section minus what the autopilot keeps itself (idle command, plan speeds)."""
+        sup = dict(cfg.supervisor)
+        self.idle = sup.pop("idle_command")
+        self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+        return sup
+
+    def _build_mission(self, items, start, yaw):
+        """The supervisor's mission builder: wire items -> a guidance plan, about home, at our speeds."""
+        return mission_from_items(items, start, yaw, self.cfg.home_lla[:2], **self._speeds)
+
+    @staticmethod
+    def _controller_config(raw) -> ControllerConfig:
+        return controller_config(raw, "parameters")
+
+    def _autopilot_config(self, raw) -> AutopilotConfig:
+        return autopilot_config(raw, "parameters", instance=self.cfg.instance)
+
+    def _armed(self) -> bool:
+        return self.supervisor.armed
+
+    def _attitude(self):
+        return self.state.q if self.state is not None else None
+
+    def _set_params_persisted(self, values: dict, now: float) -> str | None:
+        return self.param_service.set_local(values, now, persist=True)
 
     # ------------------------------------------------------------------ HIL side (hot path)
 
@@ -119,10 +146,13 @@ class Autopilot:
     def on_hil(self, data: bytes, now_us: int | None = None) -> bytes | None:
         """Take one HIL datagram. Lockstep (now_us None): HIL_SENSOR.time_usec is the clock, the control
         step runs and the actuator reply is returned. Real time: the state is stamped with the runner's
-        now_us and nothing else happens (control runs on the runner's clock via control_tick)."""
+        now_us and nothing else happens (control runs on the runner's clock via control_tick).
+
+        The state comes from the state record (ground truth or odometry) at the sample's time, or, for
+        "ground_truth_imu", from the IMU sample propagated and the ground truth correcting it
+        (`_inertial_step`); everything else is the same for every source."""
         sample_us = None
         state_rec = None
-        imu = None
         sysid = self.cfg.sysid
         gt_source = self.cfg.state_source != "odometry"
         for frame in self.parser.feed(data):
@@ -136,17 +166,24 @@ class Autopilot:
                 self._last_imu = hs
                 if self.calibration.active:
                     self._calibration_sample(hs)
-                if self.inertial is not None:
-                    imu = hs
             elif mid == MSG_ID_ODOMETRY and self.cfg.state_source == "odometry":
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
-        if self.inertial is not None:
-            return self._on_inertial(sample_us, imu, state_rec, now_us)
+        inertial = self.inertial is not None
         if now_us is not None:
+            if inertial:                      # the IMU sample makes the state: nothing without one
+                if sample_us is None:         # (new_state is left as it was, as it always has been)
+                    return None
+                local = self.sync.local_us(sample_us, now_us)
+                if local is None:             # a forward jump: dropped (counted by the sync)
+                    self.new_state = False
+                else:
+                    self.sensor_samples += 1
+                    self._inertial_step(local * 1e-6, state_rec)
+                return None
             self.new_state = False
             if state_rec is not None:
                 local = self.sync.local_us(state_rec.time_usec, now_us)     # None: a forward jump, dropped
@@ -155,15 +192,17 @@ class Autopilot:
                 self.sensor_samples += 1
             return None
         if sample_us is None:
-            if state_rec is not None:         # a state without a sample: checked and counted, kept as latest
-                self._take_state(state_rec, self.clock.now)
+            if state_rec is not None and not inertial:   # a state without a sample: checked and counted,
+                self._take_state(state_rec, self.clock.now)   # kept as latest
             return None
         if not self.clock.set(sample_us):
             self._time_refused(sample_us)
             return None
         self.sensor_samples += 1
         t = self.clock.now
-        if state_rec is not None:
+        if inertial:
+            self._inertial_step(t, state_rec)
+        elif state_rec is not None:
             self._take_state(state_rec, t)
         if self.control_group.due(self.clock.now_us):
             self._control(t)
@@ -184,33 +223,15 @@ class Autopilot:
                                 (hs.xacc, hs.yacc, hs.zacc) if fu & 0x07 == 0x07 else None,
                                 (hs.xgyro, hs.ygyro, hs.zgyro) if fu & 0x38 == 0x38 else None)
 
-    def _take_imu_offsets(self) -> None:
-        self._gyro_off = tuple(self.cfg.imu["gyro_offset"])
-        self._accel_off = tuple(self.cfg.imu["accel_offset"])
-        if self.gcs is not None and hasattr(self.gcs, "outputs"):
-            self.gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
-
-    def _on_inertial(self, sample_us, imu, gt_rec, now_us):
-        """on_hil for "ground_truth_imu": the IMU sample makes the state, a ground-truth sample corrects it."""
-        if sample_us is None:
-            return None
-        if now_us is None:
-            if not self.clock.set(sample_us):
-                self._time_refused(sample_us)
-                return None
-            t = self.clock.now
-        else:
-            local = self.sync.local_us(sample_us, now_us)
-            if local is None:                   # a forward jump: dropped (counted by the sync)
-                self.new_state = False
-                return None
-            t = local * 1e-6
-        self.sensor_samples += 1
+    def _inertial_step(self, t: float, gt_rec) -> None:
+        """"ground_truth_imu": the latest IMU sample propagates the state to t, a ground-truth sample
+        corrects it."""
         if gt_rec is not None:
             m = from_ground_truth(gt_rec, t, self._origin_lla(), self.source_stats)
             if m is not None:
                 self.inertial.absolute(m)
-        (ax, ay, az), (gx, gy, gz) = self._accel_off, self._gyro_off     # calibration offsets
+        imu = self._last_imu
+        (ax, ay, az), (gx, gy, gz) = self.imu_offsets.accel, self.imu_offsets.gyro
         f = (imu.xacc - ax, imu.yacc - ay, imu.zacc - az)
         w = (imu.xgyro - gx, imu.ygyro - gy, imu.zgyro - gz)
         # a broken IMU sample is refused (counted): the estimate keeps its state, the sample its reply
@@ -219,12 +240,6 @@ class Autopilot:
         if s is not None and s.is_finite() and (self.state is None or s.t > self.state.t):
             self.state = s
             self.new_state = True
-        if now_us is not None:
-            return None
-        if self.control_group.due(self.clock.now_us):
-            self._control(t)
-        self._new_sample = True
-        return self.actuator_message(sample_us)
 
     def _take_state(self, rec, t: float) -> bool:
         """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
@@ -342,42 +357,36 @@ class Autopilot:
             return
         self._new_sample = False
         s = self.state
-        if self.gcs is not None:
-            self.gcs.update_state(s)
-        if now >= self._aux_due:           # telemetry-only bookkeeping, at the GCS side's 250 Hz
-            self._aux_due = now + 0.004
+        vehicle = self.vehicle
+        vehicle.publish_state(s)
+        if now >= self._aux_due:           # telemetry-only records, at the GCS side's 250 Hz
+            self._aux_due = now + GCS_PERIOD_US / 1e6
             c = self.controller
             self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
                                 self.ctrl_cfg.c_q)
-            if self.gcs is not None and hasattr(self.gcs, "outputs"):
-                self.gcs.outputs.imu = self._last_imu      # HIGHRES_IMU applies the offsets, if it is on
-            if self.gcs is not None and self.ref is not None and hasattr(self.gcs, "update_outputs"):
-                self.gcs.update_outputs(self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p,
-                                        c.outer.error, c.f_hat, c.tau_hat, self.supervisor.progress(now))
+            vehicle.publish_battery(BatteryReading.of(self.battery))
+            vehicle.publish_imu(self._last_imu)
+            if self.ref is not None:
+                vehicle.publish_control(ControlOutputs(
+                    self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
+                    c.tau_hat, self.supervisor.progress(now), True))
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
-        events = self.supervisor.events
-        if self.log is not None and len(events) > self._logged_events:
-            for ev in events[self._logged_events:]:
-                value = ev.value.name if hasattr(ev.value, "name") else ev.value
-                rec = {"kind": ev.kind, "value": value}
-                if ev.kind == "text":
-                    rec["severity"] = ev.severity
-                self.log.event("/autopilot/events", now, rec)
-            self._logged_events = len(events)
+        for ev in vehicle.take_log_events():
+            value = ev.value.name if isinstance(ev.value, Enum) else ev.value
+            rec = {"kind": ev.kind, "value": value}
+            if ev.kind == "text":
+                rec["severity"] = ev.severity
+            self.log.event("/autopilot/events", now, rec)
         plan = self.supervisor.plan
         if self.recorder is not None and plan is not None and plan is not self._logged_plan:
             self._logged_plan = plan
             self.recorder.record_path(now, plan)
 
     def attach_gcs(self, gcs) -> None:
+        """The GCS side the runner serves (a GcsLink over `self.vehicle`)."""
         self.gcs = gcs
-        if hasattr(gcs, "outputs"):
-            gcs.outputs.battery = self.battery
-            gcs.outputs.imu_offsets = (self._accel_off, self._gyro_off)
-        if hasattr(gcs, "attach_calibration"):
-            gcs.attach_calibration(self.calibration)
 
     @property
     def _thrust_max(self) -> float:
@@ -389,7 +398,7 @@ class Autopilot:
     def _param_changed(self, d: ParamDef, old: float, new: float, now: float) -> None:
         """A parameter set was accepted: fly it from the next control step on, and log it."""
         if d.config == "controller":
-            cfg = controller_config(self.params.raw("controller"), "parameters")
+            cfg = self._controller_config(self.params.raw("controller"))
             if d.live:
                 self.controller.retune(cfg)
             else:                                   # disarmed only (the store sees to it)
@@ -400,17 +409,15 @@ class Autopilot:
             self.ctrl_cfg = cfg
         else:
             from dataclasses import fields, replace
-            new_cfg = autopilot_config(self.params.raw("autopilot"), "parameters", instance=self.cfg.instance)
-            sup = dict(new_cfg.supervisor)
-            self.idle = sup.pop("idle_command")
-            self._speeds = {k: sup[k] for k in ("cruise_speed", "climb_speed", "descent_speed")}
+            new_cfg = self._autopilot_config(self.params.raw("autopilot"))
+            sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
             self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
             self.calibration.config = new_cfg.imu
-            self._take_imu_offsets()
-            if self.gcs is not None and hasattr(self.gcs, "cfg") and hasattr(self.gcs.cfg, "home_lla"):
-                self.gcs.cfg = replace(self.gcs.cfg, home_lla=tuple(new_cfg.home_lla))
+            self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
+            self.vehicle.publish_imu_offsets(self.imu_offsets)
+            self.vehicle.publish_home(new_cfg.home_lla)
         if self.log is not None:
             self.log.event("/autopilot/events", now, {"kind": "param", "name": d.name, "field": d.field,
                                                       "old": old, "new": new})
@@ -448,7 +455,7 @@ class Autopilot:
             "loop_errors": dict(self.loop_errors),
             "last_loop_error": self.last_loop_error,
             "state_source": self.source_stats.as_dict(),
-            "hil_parser": self.parser.stats.as_dict() if hasattr(self.parser.stats, "as_dict") else str(self.parser.stats),
+            "hil_parser": self.parser.stats.as_dict(),
             "control_runs": self.control_group.runs,
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
