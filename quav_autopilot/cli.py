@@ -6,7 +6,7 @@ import json
 import sys
 
 from quav_config import ConfigError, load_toml
-from quav_wire.lifetime import end_with_parent
+from quav_wire.lifetime import catch_stop_signals, early_stop, end_with_parent
 
 from .params import ParamFileError
 
@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    catch_stop_signals()                 # a stop while starting up is a normal stop, once running
     end_with_parent()                    # started by a tool or test: do not outlive it
     args = build_parser().parse_args(argv)
     try:
@@ -165,6 +166,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
     ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)
     stop = Stop()
     stop.install()
+    stop.requested = early_stop() is not None
     print(f"quav-autopilot: sysid {cfg.sysid}, HIL {cfg.transport} "
           f"{ {'udp': cfg.plant_port, 'tcp': cfg.tcp_port}.get(cfg.transport, cfg.zenoh_endpoint)}, GCS port {ep.port} -> "
           + ", ".join(f"{h}:{p}" for h, p in cfg.gcs_remotes)

@@ -17,7 +17,7 @@ import argparse
 import math
 import sys
 
-from quav_wire.lifetime import end_with_parent
+from quav_wire.lifetime import catch_stop_signals, end_with_parent
 
 __all__ = ["main", "build_parser", "config_from_args"]
 
@@ -154,6 +154,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    catch_stop_signals()                 # a stop while starting up is a normal stop, once running
     end_with_parent()                    # started by a tool or test: do not outlive it
     parser = build_parser()
     args = parser.parse_args(argv)       # exits 2 with a usage message on bad arguments

@@ -67,6 +67,7 @@ from dataclasses import dataclass, field
 from typing import Any, TextIO
 
 from quav_config.outcomes import Outcome, OutcomeMonitor, RunOutcome
+from quav_wire.lifetime import early_stop
 
 from .dynamics import Plant
 from .hil import HilLink
@@ -374,6 +375,8 @@ class Runner:
                 old[sig] = signal.signal(sig, self._on_signal)
             except ValueError:  # not the main thread (tests): no signal handling
                 pass
+        if self.stop_signal is None:
+            self.stop_signal = early_stop()   # a stop that came while the process was starting up
         sc = cfg.scenario
         where = (f"held at {PAPER_START} until armed + auto" if sc.start == "paper"
                  else "on the ground at (0, 0, 0)")

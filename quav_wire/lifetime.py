@@ -14,6 +14,24 @@ import sys
 
 ENV = "QUAV_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
+_EARLY: list[int] = []
+
+
+def catch_stop_signals() -> None:
+    """From the first line of a CLI until its run loop installs its own handler: SIGTERM / SIGINT are
+    remembered, not fatal. Importing and opening links takes seconds on a loaded host; a stop that comes
+    meanwhile becomes a normal stop (complete log, STATS line, exit 0) as soon as the loop starts."""
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, _remember)
+
+
+def _remember(signum, frame) -> None:
+    _EARLY.append(signum)
+
+
+def early_stop() -> int | None:
+    """The first stop signal caught by catch_stop_signals, if any."""
+    return _EARLY[0] if _EARLY else None
 
 
 def parent_env() -> dict[str, str]:

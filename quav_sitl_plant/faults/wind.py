@@ -26,9 +26,6 @@ from __future__ import annotations
 import math
 import random
 
-import numpy as np
-from scipy.linalg import expm, solve_discrete_lyapunov
-
 FT = 0.3048
 
 
@@ -44,6 +41,8 @@ def dryden_scales(altitude_m: float, sigma_h: float) -> tuple[float, float, floa
 
 def _discrete(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order discretisation of x' = A x + B w (w unit white noise): (Phi, chol(Qd))."""
+    import numpy as np                         # here, not at import: the plant starts without them
+    from scipy.linalg import expm
     n = a.shape[0]
     van_loan = np.zeros((2 * n, 2 * n))
     van_loan[:n, :n] = -a
@@ -63,6 +62,7 @@ class DrydenAxis:
     __slots__ = ("phi", "chol", "c", "x1", "x2", "order")
 
     def __init__(self, sigma: float, scale_m: float, speed: float, dt: float, order: int):
+        import numpy as np
         tau = scale_m / speed
         if order == 1:
             # H = sigma sqrt(2 tau / pi) / (1 + tau s): state x, output x
@@ -85,10 +85,12 @@ class DrydenAxis:
         self.x1 = self.x2 = 0.0
 
     def _matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        import numpy as np
         n = self.order
         return (np.array(self.phi).reshape(n, n), np.array(self.chol).reshape(n, n), np.array(self.c))
 
     def stationary_covariance(self) -> np.ndarray:
+        from scipy.linalg import solve_discrete_lyapunov
         phi, chol, _ = self._matrices()
         return solve_discrete_lyapunov(phi, chol @ chol.T)
 
@@ -99,6 +101,7 @@ class DrydenAxis:
 
     def start_stationary(self, rng: random.Random) -> None:
         """Draw the state from the stationary distribution (no start-up transient)."""
+        import numpy as np
         p = self.stationary_covariance()
         lc = np.linalg.cholesky(p + 1e-300 * np.eye(self.order))
         x = lc @ np.array([rng.gauss(0.0, 1.0) for _ in range(self.order)])

@@ -460,3 +460,26 @@ def test_a_plant_started_by_a_tool_ends_when_the_tool_dies(tmp_path):
             tool.wait(10)
         if child is not None and not _gone(child):
             os.kill(child, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("tool", ["quav_sitl_plant", "quav_autopilot"])
+def test_a_stop_while_starting_up_is_a_normal_stop(tmp_path, tool):
+    """A SIGTERM that arrives while the CLI is still importing and opening its links (seconds on a loaded
+    host; a fast ground tool's stop once landed there) is a normal stop once the run loop is up: exit 0,
+    the STATS line. Before, it killed the process (exit -15, no STATS)."""
+    import textwrap
+    args = {"quav_sitl_plant": ["--port", str(free_port("udp")), "--out", "none", "--timeout", "60"],
+            "quav_autopilot": ["--plant-port", str(free_port("udp")), "--gcs-port", "0", "--out", "none",
+                               "--silence-timeout", "60"]}[tool]
+    script = textwrap.dedent(f"""
+        import os, signal, sys
+        from quav_wire.lifetime import catch_stop_signals
+        catch_stop_signals()                         # what the CLI's first line does
+        os.kill(os.getpid(), signal.SIGTERM)         # the stop, before anything else is imported
+        from {tool}.cli import main
+        sys.exit(main({args!r}))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "STATS" in out
