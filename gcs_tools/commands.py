@@ -17,14 +17,10 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from quav_autopilot.api import MissionItem, Mode, modes
+from quav_autopilot.api import RESULT_NAMES, MissionItem, Mode, modes
 
 from .connection import CommandFailed, LinkLost, VehicleConnection
 
-# MAV_RESULT (common.xml, complete: pymavlink 2.4.50's table lacks 6, 9, 10)
-RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
-                5: "IN_PROGRESS", 6: "CANCELLED", 7: "COMMAND_LONG_ONLY", 8: "COMMAND_INT_ONLY",
-                9: "COMMAND_UNSUPPORTED_MAV_FRAME", 10: "NOT_IN_CONTROL"}
 # MAV_MISSION_RESULT
 MISSION_RESULT_NAMES = {0: "ACCEPTED", 1: "ERROR", 2: "UNSUPPORTED_FRAME", 3: "UNSUPPORTED", 4: "NO_SPACE",
                         5: "INVALID", 6: "INVALID_PARAM1", 7: "INVALID_PARAM2", 8: "INVALID_PARAM3",

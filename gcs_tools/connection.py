@@ -24,8 +24,6 @@ from .mission_client import MissionClient  # noqa: E402
 from .param_client import ParamClient, ParamValue, decode_value, encode_set  # noqa: E402
 
 GCS_SYSID, GCS_COMPID = 255, 190
-MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
-                    5: "IN_PROGRESS", 6: "CANCELLED"}
 
 
 class LinkLost(RuntimeError):
@@ -37,7 +35,8 @@ class CommandFailed(RuntimeError):
 
     def __init__(self, command: int, result: int | None, text: str = "", in_progress: bool = False):
         self.command, self.result, self.in_progress = command, result, in_progress
-        name = "no answer" if result is None else MAV_RESULT_NAMES.get(result, str(result))
+        from quav_autopilot.api import RESULT_NAMES
+        name = "no answer" if result is None else RESULT_NAMES.get(result, str(result))
         super().__init__(f"command {command}: {name}" + (f" ({text})" if text else ""))
 
 

@@ -42,6 +42,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     # flight modes
     "quav_autopilot.runtime.supervisor": ("Mode",),
     "quav_autopilot.link.modes": ("",),
+    # command results
+    "quav_autopilot.link.mavlink_ids": ("RESULT_NAMES",),
     # parameters
     "quav_autopilot.params.wire": ("bits_int", "int_bits", "param_set_message", "value_bits"),
     "quav_autopilot.params.store": ("ParamFileError", "read_param_file"),

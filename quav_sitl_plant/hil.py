@@ -61,8 +61,8 @@ from __future__ import annotations
 import math
 import struct
 
-from quav_wire.codec import (COVARIANCE_UNKNOWN, MSG_ID_HEARTBEAT, MSG_ID_HIL_ACTUATOR_CONTROLS,
-                             Encoder)
+from quav_wire.codec import (COVARIANCE_UNKNOWN, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP, MAV_MODE_FLAG_AUTO_ENABLED,
+                             MAV_MODE_FLAG_SAFETY_ARMED, MSG_ID_HEARTBEAT, MSG_ID_HIL_ACTUATOR_CONTROLS, Encoder)
 from quav_wire.framing import FrameParser
 
 from .dynamics import Plant
@@ -74,9 +74,6 @@ __all__ = ["HilLink", "HilCounters", "PLANT_COMPID", "MAV_MODE_FLAG_SAFETY_ARMED
            "MAV_FRAME_LOCAL_NED", "MAV_FRAME_BODY_FRD", "MAV_ESTIMATOR_TYPE_MOCAP"]
 
 PLANT_COMPID = 200
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_AUTO_ENABLED = 4
-HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP = 1
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_BODY_FRD = 12
 MAV_ESTIMATOR_TYPE_MOCAP = 6

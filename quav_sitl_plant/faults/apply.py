@@ -10,6 +10,7 @@ NED, with drag) and `torque_body` [N m] (body FRD); the rotors' share is Plant.r
 """
 from __future__ import annotations
 
+from ..rotation import to_body, to_world
 from .schedule import FaultSchedule
 from .wind import drag_force_body
 
@@ -51,22 +52,15 @@ class PlantFaults:
         sch = self.schedule
         if moving is not None:
             x = moving.state
-            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-            # rows of R(q), body -> NED
-            r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
-            r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
-            r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+            q = x[6], x[7], x[8], x[9]
             if sch.wrench.com_moment != (0.0, 0.0, 0.0):
-                g = self.g
-                px, py, pz = sch.wrench.payload_torque_body((r20 * g, r21 * g, r22 * g))
+                px, py, pz = sch.wrench.payload_torque_body(to_body(*q, 0.0, 0.0, self.g))
                 tx, ty, tz = tx + px, ty + py, tz + pz
             if sch.wind is not None:
                 wn, we, wd = self.wind = sch.wind.step()
-                ux, uy, uz = x[3] - wn, x[4] - we, x[5] - wd
-                vb = (r00 * ux + r10 * uy + r20 * uz, r01 * ux + r11 * uy + r21 * uz, r02 * ux + r12 * uy + r22 * uz)
-                bx, by, bz = self.drag_body = drag_force_body(vb, self.c_lin, self.c_quad)
-                fx += r00 * bx + r01 * by + r02 * bz
-                fy += r10 * bx + r11 * by + r12 * bz
-                fz += r20 * bx + r21 * by + r22 * bz
+                vb = to_body(*q, x[3] - wn, x[4] - we, x[5] - wd)
+                self.drag_body = drag_force_body(vb, self.c_lin, self.c_quad)
+                dx, dy, dz = to_world(*q, *self.drag_body)
+                fx, fy, fz = fx + dx, fy + dy, fz + dz
         self.force_world, self.torque_body = (fx, fy, fz), (tx, ty, tz)
         plant.set_fault_wrench(self.force_world, self.torque_body, sch.wrench.mass_kg)

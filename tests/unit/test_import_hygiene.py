@@ -15,7 +15,7 @@ PACKAGES = ("quav_autopilot", "quav_sitl_plant", "quav_wire", "quav_config", "qu
 
 #: Cycles that another change of issue 9 removes (the GCS side split into services: streams.py stops
 #: importing from gcs.py). Any other cycle fails; an entry that no longer exists is reported, to delete.
-KNOWN_CYCLES = {frozenset({"quav_autopilot.link.gcs", "quav_autopilot.link.streams"})}
+KNOWN_CYCLES: set = set()      # none left
 
 
 def module_files(root: Path = ROOT) -> dict[str, Path]:
