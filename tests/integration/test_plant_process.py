@@ -469,8 +469,8 @@ def test_a_stop_while_starting_up_is_a_normal_stop(tmp_path, tool):
     the STATS line. Before, it killed the process (exit -15, no STATS)."""
     import textwrap
     args = {"quav_sitl_plant": ["--port", str(free_port("udp")), "--out", "none", "--timeout", "60"],
-            "quav_autopilot": ["--plant-port", str(free_port("udp")), "--gcs-port", "0", "--out", "none",
-                               "--silence-timeout", "60"]}[tool]
+            "quav_autopilot": ["--plant-port", str(free_port("udp")), "--gcs-port", "0",
+                               "--out", str(tmp_path / "autopilot.mcap"), "--silence-timeout", "60"]}[tool]
     script = textwrap.dedent(f"""
         import os, signal, sys
         from quav_wire.lifetime import catch_stop_signals
@@ -479,7 +479,8 @@ def test_a_stop_while_starting_up_is_a_normal_stop(tmp_path, tool):
         from {tool}.cli import main
         sys.exit(main({args!r}))
     """)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                          cwd=tmp_path)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     assert "STATS" in out
