@@ -15,6 +15,8 @@ from enum import Enum
 from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
 from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+from quav_wire.hil_commands import CRC_EXTRA as _CMD_CRC, EXTRA_MESSAGES as _CMD_MESSAGES
+from quav_wire.hil_commands import MSG_ID_COMMAND_ACK, MSG_ID_COMMAND_LONG, MSG_ID_STATUSTEXT
 
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
@@ -29,6 +31,7 @@ from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
+from .runtime.failure_injection import FailureInjection
 from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
@@ -59,8 +62,9 @@ class Autopilot:
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
-        # TCP is a byte stream; frames are decoded here, only those the step uses (once each)
-        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False)
+        # TCP is a byte stream; frames are decoded here, only those the step uses (once each); the
+        # plant's answers to forwarded commands (COMMAND_ACK, STATUSTEXT) are CRC-checked as well
+        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False, extra_messages=_CMD_MESSAGES)
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
@@ -102,8 +106,13 @@ class Autopilot:
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
         self.imu_offsets = ImuOffsets.from_config(cfg.imu)
         # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
+        # MAV_CMD_INJECT_FAILURE goes to the plant (runtime/failure_injection.py): its COMMAND_LONG rides
+        # in the datagram of the next actuator reply, the plant's answer in that of a later sample
+        self.failure = FailureInjection(lambda: bool(self.cfg.failure_injection["enabled"]), self.supervisor.text,
+                                        timeout_s=cfg.failure_injection["answer_timeout_s"], plant=(cfg.sysid, 200))
+        self._hil_out = self.failure.outbox
         self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
-                               log_events=log is not None)
+                               log_events=log is not None, failure=self.failure)
         self.vehicle.publish_imu_offsets(self.imu_offsets)
         self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
@@ -172,6 +181,8 @@ class Autopilot:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
+            elif mid == MSG_ID_COMMAND_ACK or mid == MSG_ID_STATUSTEXT:
+                self.failure.from_plant(mid, frame.payload, self._now_s(now_us))
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -347,7 +358,20 @@ class Autopilot:
         SAFETY_ARMED when armed and AUTO_ENABLED while a plan is flown (mission, takeoff, land, RTL):
         the plant releases a held vehicle on both (the paper start)."""
         flags = HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if self.cfg.lockstep else 0
-        return self.encoder.hil_actuator_controls(time_usec, self.commands, self._base_mode(), flags)
+        out = self.encoder.hil_actuator_controls(time_usec, self.commands, self._base_mode(), flags)
+        if self._hil_out:                   # a forwarded command rides with this reply (after it: in seq order)
+            out += self._forward(time_usec)
+        return out
+
+    def _forward(self, time_usec: int) -> bytes:
+        frames = b"".join(self.encoder.frame(MSG_ID_COMMAND_LONG, p, _CMD_CRC[MSG_ID_COMMAND_LONG])
+                          for p in self._hil_out)
+        self.failure.sent(time_usec * 1e-6)
+        return frames
+
+    def _now_s(self, now_us: int | None) -> float:
+        """Vehicle time of a datagram being taken: the lockstep clock, or the runner's (real time)."""
+        return self.clock.now if now_us is None else now_us * 1e-6
 
     # ------------------------------------------------------------------ bookkeeping (off the hot path)
 
@@ -373,6 +397,10 @@ class Autopilot:
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
+        if self.failure.events:
+            for rec in self.failure.take_events():
+                if self.log is not None:
+                    self.log.event("/autopilot/events", rec.pop("t"), rec)
         for ev in vehicle.take_log_events():
             value = ev.value.name if isinstance(ev.value, Enum) else ev.value
             rec = {"kind": ev.kind, "value": value}
@@ -413,7 +441,8 @@ class Autopilot:
             sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
-            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu,
+                               failure_injection=new_cfg.failure_injection)
             self.calibration.config = new_cfg.imu
             self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
             self.vehicle.publish_imu_offsets(self.imu_offsets)
@@ -461,6 +490,7 @@ class Autopilot:
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
+            "failure_injection": dict(self.failure.counts),
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "jumps": self.sync.jumps, "rebases": self.sync.rebases,
                 "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),

@@ -46,6 +46,10 @@ SCHEMA = {
         "accel_cal_s": Field("float", 2.0, lo=0.1, hi=60.0),
     },
     "log": {"rate_hz": Field("float", 1000.0, lo=0.0, hi=10000.0)},
+    "failure_injection": {
+        "enabled": Field("bool", False, doc="SYS_FAILURE_EN: accept MAV_CMD_INJECT_FAILURE"),
+        "answer_timeout_s": Field("float", 0.5, lo=0.01, hi=60.0, doc="vehicle s to wait for the plant"),
+    },
 }
 
 
@@ -70,6 +74,7 @@ class AutopilotConfig:
     instance: int
     imu: Mapping[str, Any]
     raw: Mapping[str, Any]
+    failure_injection: Mapping[str, Any] = None
 
 
 def _remotes(value: Any, source: str) -> tuple[tuple[str, int], ...]:
@@ -107,4 +112,5 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
         gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
         log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw,
+        failure_injection=c["failure_injection"],
     )

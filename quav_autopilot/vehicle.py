@@ -3,7 +3,8 @@
 `Vehicle` holds the latest immutable record of each topic (state, control outputs, IMU sample, IMU
 offsets, home, battery), published by the autopilot at the rate each changes, and answers the GCS side's
 `snapshot()` with one `link.snapshot.Snapshot` of them and the supervisor's status. It implements
-`link.snapshot.Orders` over the Supervisor (and the calibration service, when there is one). Supervisor
+`link.snapshot.Orders` over the Supervisor (and the calibration and failure-injection services, when
+there are). Supervisor
 events are taken from the supervisor once and queued for each reader: the GCS side (`take_events`) and
 the log (`take_log_events`), so no list grows for the whole run.
 """
@@ -26,9 +27,10 @@ class Vehicle:
     (PREFLIGHT_CALIBRATION is then UNSUPPORTED); log_events: keep events for `take_log_events`."""
 
     def __init__(self, supervisor: Supervisor, *, home_lla=DEFAULT_HOME_LLA, calibration=None,
-                 log_events: bool = False) -> None:
+                 log_events: bool = False, failure=None) -> None:
         self.sup = supervisor
         self.calibration = calibration
+        self.failure = failure      # runtime.failure_injection.FailureInjection (None: INJECT_FAILURE unsupported)
         self.state = None
         self.control = ControlOutputs()
         self.imu = None
@@ -143,3 +145,11 @@ class Vehicle:
 
     def calibration_progress(self, now: float) -> tuple[int | None, int]:
         return self.calibration.poll(now)
+
+    def inject_failure(self, params, now: float) -> tuple[int, str]:
+        if self.failure is None:
+            return MAV_RESULT_UNSUPPORTED, ""
+        return self.failure.request(params, now)
+
+    def failure_progress(self, now: float) -> tuple[int | None, int]:
+        return self.failure.poll(now)

@@ -41,6 +41,11 @@ Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
                      sample. mode bit 128 SAFETY_ARMED: disarmed ⇒ rotors commanded to 0 (as
                      Gazebo's plugin does); bit 4 AUTO_ENABLED. flags bit 0 LOCKSTEP.
   HEARTBEAT (0)      the autopilot's kick: its source address becomes the peer.
+  COMMAND_LONG (76)  to this plant (target sysid, compid 200 or 0): MAV_CMD_INJECT_FAILURE, forwarded by
+                     the autopilot from a ground station; scheduled as live faults at once
+                     (faults/mavlink_commands.py; the fault model is attached on the first one) and
+                     answered by a COMMAND_ACK (result_param2 = the command's confirmation byte), after
+                     a STATUSTEXT with the reason when refused, both appended to the next sample.
 
 Lockstep matching (``awaiting_us`` = time_usec of the sample sent last): a message with the
 LOCKSTEP flag answers that sample when its time_usec equals it (PX4 stamps the sensor time it
@@ -64,6 +69,9 @@ import struct
 from quav_wire.codec import (COVARIANCE_UNKNOWN, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP, MAV_MODE_FLAG_AUTO_ENABLED,
                              MAV_MODE_FLAG_SAFETY_ARMED, MSG_ID_HEARTBEAT, MSG_ID_HIL_ACTUATOR_CONTROLS, Encoder)
 from quav_wire.framing import FrameParser
+from quav_wire.hil_commands import (CRC_EXTRA as _CMD_CRC, EXTRA_MESSAGES as _CMD_MESSAGES, MSG_ID_COMMAND_ACK,
+                                    MSG_ID_COMMAND_LONG, MSG_ID_STATUSTEXT, pack_command_ack, pack_statustext,
+                                    unpack_command_long)
 
 from .dynamics import Plant
 from .rotation import to_body
@@ -87,7 +95,7 @@ class HilCounters:
 
     __slots__ = ("datagrams", "actuator", "heartbeat", "replies", "applied", "wrong_sysid",
                  "ignored_msgid", "bad_controls", "stale_reply", "time_ahead", "empty_datagram",
-                 "samples", "encode_fallback")
+                 "samples", "encode_fallback", "commands")
 
     def __init__(self) -> None:
         for name in self.__slots__:
@@ -115,8 +123,9 @@ class HilLink:
         self.dt_us = int(round(dt_us))
         self.sysid = int(sysid)
         self.autopilot_sysid = self.sysid if autopilot_sysid is None else int(autopilot_sysid)
+        self.compid = int(compid)
         self.encoder = Encoder(self.sysid, compid)
-        self.parser = FrameParser(stream=stream)
+        self.parser = FrameParser(stream=stream, extra_messages=_CMD_MESSAGES)
         self.counters = self._counts = HilCounters()
         v = plant.vehicle
         self._ct, self._m, self._g = v.c_t, v.mass, v.g
@@ -141,6 +150,11 @@ class HilLink:
         self.fault_events: list[dict] = []  # transitions not yet logged (the runner drains them)
         self._exact_sf = False              # faults act: the plant's own specific force, not the fast one
         self._applied = _ZERO4              # the command a faulted actuator link last let through
+        # commands from the autopilot (MAV_CMD_INJECT_FAILURE): answers wait for the next sample
+        self.fault_seed = 0                 # seed of a fault model attached by the first command
+        self.fault_commands = None          # faults.mavlink_commands.FaultCommands, made on the first command
+        self.command_events: list[dict] = []   # what commands did, not yet logged (the runner drains them)
+        self._answers: list[tuple[int, bytes]] = []   # (msgid, payload) for the next sample
 
     # ------------------------------------------------------------------ outgoing
 
@@ -166,11 +180,20 @@ class HilLink:
         gt = sensors.ground_truth_due(t_us)
         self._counts.samples += 1
         try:
-            return self._encode(t_us, x, sf, hs, gps, gt)
+            out = self._encode(t_us, x, sf, hs, gps, gt)
         except (struct.error, OverflowError, ValueError):
             # a float beyond float32 range (a diverged state): clamp everything and send anyway
             self._counts.encode_fallback += 1
-            return self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+            out = self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+        if self._answers:                   # answers to the autopilot's commands ride with this sample
+            out += self._answer_frames()
+        return out
+
+    def _answer_frames(self) -> bytes:
+        enc = self.encoder
+        out = b"".join(enc.frame(mid, payload, _CMD_CRC[mid]) for mid, payload in self._answers)
+        self._answers = []
+        return out
 
     def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool) -> bytes:
         enc = self.encoder
@@ -229,6 +252,8 @@ class HilLink:
                 valid = True
                 c.heartbeat += 1
                 self.last_heartbeat = f.msg
+            elif mid == MSG_ID_COMMAND_LONG and self._command(f):
+                valid = True
             else:
                 c.ignored_msgid += 1
         if valid:
@@ -264,6 +289,31 @@ class HilLink:
         self.armed = bool(mode & MAV_MODE_FLAG_SAFETY_ARMED)
         self.auto_enabled = bool(mode & MAV_MODE_FLAG_AUTO_ENABLED)
         c.applied += 1
+        return True
+
+    def _command(self, f) -> bool:
+        """A COMMAND_LONG from the autopilot: scheduled at the plant's time now (it acts from the step
+        that begins now), answered in the next sample; False (ignored) when not addressed to this plant.
+        Off the per-step path: only a msgid test."""
+        c = self._counts
+        cmd = unpack_command_long(f.payload)
+        if cmd.target_system != self.sysid or cmd.target_component not in (0, self.compid):
+            return False
+        c.commands += 1
+        if self.fault_commands is None:
+            from .faults.mavlink_commands import FaultCommands
+            self.fault_commands = FaultCommands()
+        if self.faults is None:             # the fault-free step until now: attach the model
+            from .faults import FaultSchedule
+            from .faults.apply import PlantFaults
+            self.attach_faults(PlantFaults(FaultSchedule(seed=self.fault_seed, dt=self.plant.dt), self.plant.vehicle))
+        t = self.plant.t
+        result, reason, record = self.fault_commands.handle(cmd.command, cmd.params, self.faults.schedule, t)
+        self.command_events.append({"t": t, **record})
+        if reason and result != 0:
+            self._answers += [(MSG_ID_STATUSTEXT, p) for p in pack_statustext(4, reason)]   # MAV_SEVERITY_WARNING
+        self._answers.append((MSG_ID_COMMAND_ACK, pack_command_ack(cmd.command, result, f.sysid, f.compid,
+                                                                   cmd.confirmation)))
         return True
 
     # ------------------------------------------------------------------ stepping
@@ -317,7 +367,7 @@ class HilLink:
         c = self._counts
         ps = self.parser.stats
         received = {"datagrams": c.datagrams, "frames": ps.frames, "actuator": c.actuator,
-                    "heartbeat": c.heartbeat, "replies": c.replies, "applied": c.applied}
+                    "heartbeat": c.heartbeat, "replies": c.replies, "applied": c.applied, "commands": c.commands}
         dropped = {"bad_crc": ps.bad_crc, "bad_length": ps.bad_length, "bad_layout": ps.bad_layout,
                    "truncated": ps.truncated, "garbage_bytes": ps.garbage_bytes,
                    "empty_datagram": c.empty_datagram, "wrong_sysid": c.wrong_sysid,

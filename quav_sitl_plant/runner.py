@@ -256,6 +256,7 @@ class Runner:
         """The scenario's fault timeline and, when asked for, the live fault service (faults/). With
         neither, nothing is attached and the step is the fault-free one."""
         cfg = self.cfg
+        self.hil.fault_seed = int(cfg.sensors["seed"])     # for a model the first MAVLink command attaches
         if not cfg.scenario.faults and cfg.fault_endpoint is None:
             return
         from .faults import FaultSchedule
@@ -271,6 +272,10 @@ class Runner:
         hil = self.hil
         if self.fault_server is not None:
             self.fault_server.poll(self.plant.t)
+        if hil.command_events:              # MAV_CMD_INJECT_FAILURE over the HIL link, as answered
+            events, hil.command_events = hil.command_events, []
+            for e in events:
+                self._event("fault_command", e.pop("t"), **e)
         if hil.fault_events:
             events, hil.fault_events = hil.fault_events, []
             for e in events:
@@ -687,10 +692,12 @@ class Runner:
             out["timeout"] = self.timeout_text
         if self.hil.faults is not None:
             sch = self.hil.faults.schedule
+            fc = self.hil.fault_commands
             out["faults"] = {"active": sorted(sch.active), "pending": [f.id for f, _ in sch.pending],
                              "requests": None if self.fault_server is None else {
                                  "accepted": self.fault_server.service.accepted,
-                                 "refused": self.fault_server.service.refused}}
+                                 "refused": self.fault_server.service.refused},
+                             "mavlink": None if fc is None else {"accepted": fc.accepted, "refused": fc.refused}}
         return out
 
     def _finish(self) -> None:

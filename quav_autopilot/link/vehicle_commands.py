@@ -17,6 +17,9 @@ against the snapshot and passes one order on (link/snapshot.py `Orders`).
                                         service's ``storage(op, now)``; only when it has one)
   PREFLIGHT_CALIBRATION 241             p1 1 gyro, p5 4 simple accelerometer, all 0 cancel: a long
                                         command (runtime/calibration.py; UNSUPPORTED without one)
+  INJECT_FAILURE 420                    p1 FAILURE_UNIT, p2 FAILURE_TYPE, p3 instance: forwarded to the
+                                        plant, a long command answered with the plant's verdict
+                                        (runtime/failure_injection.py; DENIED while SYS_FAILURE_EN = 0)
   ====================================  ==============================================================
 
 Navigation commands (takeoff, land, RTL, mission start) are ACCEPTED at once, as on PX4: their progress
@@ -33,7 +36,7 @@ from . import mission_items as mi
 from . import modes
 from .commands import Command, Outcome, Peer
 from .mavlink_ids import (ARDUPILOT_ARM_FORCE, FORCE_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MISSION_CURRENT,
-                          MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START, MAV_CMD_NAV_LAND,
+                          MAV_CMD_DO_SET_MODE, MAV_CMD_INJECT_FAILURE, MAV_CMD_MISSION_START, MAV_CMD_NAV_LAND,
                           MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_TAKEOFF, MAV_CMD_PREFLIGHT_CALIBRATION,
                           MAV_CMD_PREFLIGHT_STORAGE, MAV_RESULT_ACCEPTED, MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
                           MAV_RESULT_DENIED, MAV_RESULT_IN_PROGRESS, MAV_RESULT_TEMPORARILY_REJECTED,
@@ -65,6 +68,7 @@ class VehicleCommands:
             MAV_CMD_NAV_RETURN_TO_LAUNCH: self.rtl,
             MAV_CMD_DO_SET_MISSION_CURRENT: self.set_mission_current,
             MAV_CMD_PREFLIGHT_CALIBRATION: self.calibration,
+            MAV_CMD_INJECT_FAILURE: self.inject_failure,
         }
         if self.storage is not None:
             table[MAV_CMD_PREFLIGHT_STORAGE] = self.preflight_storage
@@ -99,6 +103,13 @@ class VehicleCommands:
         result, text = orders.calibrate(cmd.params, now)
         if result == MAV_RESULT_IN_PROGRESS:
             self.link.commands.start_job(cmd, src, orders.calibration_progress, now)
+        return result, text, []
+
+    def inject_failure(self, cmd: Command, now: float, src: Peer) -> Outcome:
+        orders = self.link.orders
+        result, text = orders.inject_failure(cmd.params, now)
+        if result == MAV_RESULT_IN_PROGRESS:
+            self.link.commands.start_job(cmd, src, orders.failure_progress, now)
         return result, text, []
 
     def _takeoff_alt(self, cmd: Command) -> tuple[float | None, int, str]:
