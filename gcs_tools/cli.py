@@ -13,6 +13,9 @@
     land  |  rtl
     wait [--for complete|disarmed|landed|hold] [--timeout S]
     status [--json] [--once]               one snapshot: mode, armed, landed, mission item, position
+    fault list [--all] [--json]            what MAV_CMD_INJECT_FAILURE reaches in the plant (offline)
+    fault inject UNIT TYPE [--instance N]  e.g. motor off --instance 2, gps wrong (needs SYS_FAILURE_EN 1)
+    fault clear UNIT [--instance N]        FAILURE_TYPE_OK: clears what the unit was given
 
 The vehicle sends its telemetry to our UDP port (--listen, default 127.0.0.1:14550, as QGroundControl);
 we answer to where it sends from. Every timeout is in the vehicle's time (its time_boot_ms: simulated
@@ -81,6 +84,8 @@ _item_index = _checked(int, "item must be a whole number, got {text!r}", lambda 
                        "item must be >= 0, got {v}")
 _instance = _checked(int, "instance must be a whole number, got {text!r}", lambda v: 0 <= v <= 254,
                      "instance must be 0..254, got {v}")
+_failure_instance = _checked(int, "instance must be a whole number, got {text!r}", lambda v: 0 <= v <= 255,
+                             "instance must be 0..255, got {v}")
 _sysid = _checked(int, "system id must be a whole number, got {text!r}", lambda v: 1 <= v <= 255,
                   "system id must be 1..255, got {v}")
 
@@ -89,19 +94,26 @@ def build_parser() -> argparse.ArgumentParser:
     from .commands import WAIT_CONDITIONS
     from .mission_files import FORMATS
 
-    # connection options, accepted before or after the command (after wins)
-    conn = argparse.ArgumentParser(add_help=False)
-    conn.add_argument("--listen", type=_host_port, default=argparse.SUPPRESS, metavar="HOST:PORT",
-                      help="UDP address the vehicle sends telemetry to (default 127.0.0.1:14550)")
-    conn.add_argument("--sysid", type=_sysid, default=argparse.SUPPRESS,
-                      help="target system id (default 1)")
-    conn.add_argument("--instance", type=_instance, default=argparse.SUPPRESS, metavar="N",
-                      help="the vehicle started with --instance N: system id N+1 (every vehicle sends to 14550)")
-    conn.add_argument("--timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
-                      help="bound in VEHICLE seconds (default: 5 commands, 30 mission transfers, "
-                           "3 status, 600 wait)")
-    conn.add_argument("--connect-timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
-                      help="wall seconds to hear the vehicle (default 10)")
+    # connection options, accepted before or after the command (after wins); `fault` takes --instance
+    # for the failing unit, so there the vehicle's instance goes before the command
+    def connection_options(vehicle_instance: bool) -> argparse.ArgumentParser:
+        conn = argparse.ArgumentParser(add_help=False)
+        conn.add_argument("--listen", type=_host_port, default=argparse.SUPPRESS, metavar="HOST:PORT",
+                          help="UDP address the vehicle sends telemetry to (default 127.0.0.1:14550)")
+        conn.add_argument("--sysid", type=_sysid, default=argparse.SUPPRESS,
+                          help="target system id (default 1)")
+        if vehicle_instance:
+            conn.add_argument("--instance", type=_instance, default=argparse.SUPPRESS, metavar="N",
+                              help="the vehicle started with --instance N: system id N+1 (every vehicle sends "
+                                   "to 14550)")
+        conn.add_argument("--timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
+                          help="bound in VEHICLE seconds (default: 5 commands, 30 mission transfers, "
+                               "3 status, 600 wait)")
+        conn.add_argument("--connect-timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
+                          help="wall seconds to hear the vehicle (default 10)")
+        return conn
+
+    conn = connection_options(True)
 
     p = argparse.ArgumentParser(prog=PROG, parents=[conn],
                                 description="Command the QUAV vehicle over MAVLink like a ground station.",
@@ -176,6 +188,21 @@ def build_parser() -> argparse.ArgumentParser:
     pv.add_argument("file", metavar="FILE")
     pd = psub.add_parser("load", parents=[conn], help="set every parameter FILE names (MAVProxy or QGC format)")
     pd.add_argument("file", metavar="FILE")
+    fconn = connection_options(False)
+    ft = sub.add_parser("fault", help="inject or clear a failure (MAV_CMD_INJECT_FAILURE), or list what they become")
+    ftsub = ft.add_subparsers(dest="fault_command", required=True, metavar="{list,inject,clear}")
+    fl = ftsub.add_parser("list", help="which units and types the plant simulates, and as what (offline)")
+    fl.add_argument("--all", action="store_true", help="also the pairs that are refused, with why")
+    fl.add_argument("--json", action="store_true", help="the table as JSON")
+    fi = ftsub.add_parser("inject", parents=[fconn], help="inject a failure: UNIT TYPE (see 'fault list')")
+    fi.add_argument("unit", metavar="UNIT", help="gyro, accel, mag, baro, gps, vio, motor, ... (PX4's FAILURE_UNIT)")
+    fi.add_argument("type", metavar="TYPE", help="off, stuck, garbage, wrong, slow, delayed, ... (FAILURE_TYPE)")
+    fx = ftsub.add_parser("clear", parents=[fconn], help="clear what a unit was given (FAILURE_TYPE_OK)")
+    fx.add_argument("unit", metavar="UNIT")
+    for q in (fi, fx):
+        q.add_argument("--instance", dest="failure_instance", type=_failure_instance, default=0, metavar="N",
+                       help="the unit's instance: motor 1-4, 0 = all motors or the only sensor (default 0); "
+                            "the vehicle's --instance goes before 'fault'")
     s = sub.add_parser("status", parents=[conn], help="status: a snapshot, or a live view with --watch")
     s.add_argument("--json", action="store_true", help="one JSON object (per refresh with --watch)")
     s.add_argument("--once", action="store_true", help="one snapshot and exit (the default)")
@@ -242,6 +269,17 @@ def cmd_offline_log(args) -> int:
         raise UsageError(str(exc)) from None
     except RuntimeError as exc:          # matplotlib missing
         raise UsageError(str(exc)) from None
+    return EXIT_OK
+
+
+def cmd_fault_list(args) -> int:
+    """The MAVLink failure table: which units and types the plant simulates, and as what (offline)."""
+    from .fault_client import format_mapping, mapping
+    rows = mapping()
+    if args.json:
+        _say(json.dumps(rows if args.all else [r for r in rows if r["becomes"] is not None]))
+    else:
+        _say(format_mapping(rows, args.all))
     return EXIT_OK
 
 
@@ -317,6 +355,12 @@ def _run_online(args) -> int:
 
     if args.command == "param" and args.param_command == "load":
         _read_param_file(args.file)            # a bad file is reported before any connection
+    if args.command == "fault":
+        from .fault_client import params as fault_params
+        try:
+            fault_params(args.unit, getattr(args, "type", "ok"), args.failure_instance)
+        except ValueError as exc:              # an unknown name is reported before any connection
+            raise UsageError(str(exc)) from None
     try:
         link = c.connect(args.listen, args.sysid, args.connect_timeout)
     except OSError as exc:
@@ -379,6 +423,13 @@ def _run_online(args) -> int:
             _say(f"{args.condition} at vehicle time {t:.3f} s")
         elif cmd == "param":
             _param(v, args)
+        elif cmd == "fault":
+            from .fault_client import inject
+            kind = args.type if args.fault_command == "inject" else "ok"
+            done = (f"{args.unit} {kind}" if kind != "ok" else f"{args.unit} cleared") + \
+                (f" (instance {args.failure_instance})" if args.failure_instance else "")
+            _report(f"fault {done}: ACCEPTED by the plant",
+                    inject(v, args.unit, kind, args.failure_instance, _timeout(args, "command")))
         elif cmd == "status":
             d = c.snapshot(v, _timeout(args, "status"))
             if not args.watch:
@@ -486,6 +537,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_export(args)
         if args.command in ("report", "plot", "compare"):
             return cmd_offline_log(args)
+        if args.command == "fault" and args.fault_command == "list":
+            return cmd_fault_list(args)
         return _run_online(args)
     except UsageError as exc:
         _err(f"error: {exc}")
