@@ -23,7 +23,11 @@ from quav_autopilot.link.mission_encoding import mission_from_items
 from quav_autopilot.link import mission_items as mi
 from quav_autopilot.link.mission_protocol import MissionServer
 from quav_autopilot.runtime.calibration import CalibrationService
+from quav_autopilot.runtime.failure_injection import FailureInjection
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
+from quav_sitl_plant.faults import FaultSchedule
+from quav_sitl_plant.faults.mavlink_commands import FaultCommands
+from quav_wire import hil_commands as hc
 from quav_wire.geodesy import global_from_ned
 from quav_wire.transport import free_port
 
@@ -187,7 +191,11 @@ class FakeVehicle:
 
     def __init__(self, gcs_port: int, p=(0.0, 0.0, -2.0), step: float = 0.01, sysid: int = 1, mission=None):
         self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: mission_from_items(items, start, yaw))
-        self.vehicle = Vehicle(self.sup)
+        # INJECT_FAILURE goes to a plant: the real plant-side handling over a fault schedule (no physics)
+        self.failure_enabled = False
+        self.failure = FailureInjection(lambda: self.failure_enabled, self.sup.text, plant=(sysid, 200))
+        self.faults, self.fault_commands = FaultSchedule(), FaultCommands()
+        self.vehicle = Vehicle(self.sup, failure=self.failure)
         self.link = GcsLink(self.vehicle, sysid=sysid, mission=mission)
         self.cal_params: dict[str, float] = {}
         self.gyro = (0.01, -0.02, 0.005)     # what its (noise-free) gyro reads at rest
@@ -230,6 +238,16 @@ class FakeVehicle:
                 self.sup.reference(self.now, s)
             if self.vehicle.calibration.active and not self.frozen:
                 self.vehicle.calibration.sample(self.now, (0.0, 0.0, -9.81), self.gyro)
+            if self.failure.outbox:         # the HIL link: forwarded, answered by the plant one step on
+                forwarded = list(self.failure.outbox)
+                self.failure.sent(self.now)
+                for payload in forwarded:
+                    cmd = hc.unpack_command_long(payload)
+                    result, reason, _ = self.fault_commands.handle(cmd.command, cmd.params, self.faults, self.now)
+                    for text in hc.pack_statustext(4, reason) if reason else []:
+                        self.failure.from_plant(hc.MSG_ID_STATUSTEXT, text, self.now)
+                    self.failure.from_plant(hc.MSG_ID_COMMAND_ACK, hc.pack_command_ack(
+                        cmd.command, result, 1, 1, cmd.confirmation), self.now)
             out = []
             while True:
                 try:
@@ -477,3 +495,47 @@ def test_instance_selects_its_system_id(capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["status", "--instance", "3", "--sysid", "2"])
     assert e.value.code == 2 and "--instance 3 is system id 4" in capsys.readouterr().err
+
+
+# ---- fault: MAV_CMD_INJECT_FAILURE -----------------------------------------------------------------
+
+def test_fault_list_is_the_plants_mapping_table_offline(capsys):
+    code, out, err = run(capsys, "fault", "list")
+    assert code == 0, err
+    rows = [line.split()[:4] for line in out.splitlines()]
+    assert ["motor", "off", "rotor_off", "on"] in rows and ["gps", "wrong", "gps_jump", "on"] in rows
+    assert "battery" not in out and "(loss 0.5)" in out and "(tau_s 0.1)" in out
+    code, out, _ = run(capsys, "fault", "list", "--all", "--json")
+    table = {(r["unit"], r["type"]): r for r in json.loads(out)}
+    assert table[("vio", "off")]["becomes"] == [{"kind": "sensor_off", "target": "odometry", "params": {}}]
+    assert table[("battery", "off")]["becomes"] is None and "not simulated" in table[("battery", "off")]["why"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["fault", "inject", "wing", "off"], ["unknown failure unit 'wing'", "motor", "gyro"]),
+    (["fault", "inject", "motor", "melted"], ["unknown failure type 'melted'", "wrong", "slow"]),
+    (["fault", "clear", "rotor"], ["unknown failure unit 'rotor'"]),
+])
+def test_fault_names_are_checked_before_listening(capsys, argv, words):
+    t0 = time.monotonic()
+    code, _, err = run(capsys, *argv, "--connect-timeout", "30")
+    assert code == 2 and all(w in err for w in words), err
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_fault_inject_and_clear_show_the_vehicles_answer(capsys, vehicle):
+    code, _, err = gcs(capsys, vehicle, "fault", "inject", "motor", "off", "--instance", "2")
+    assert code == 1 and "DENIED" in err and "SYS_FAILURE_EN" in err          # off by default, as PX4
+    assert vehicle.faults.pending == [] and vehicle.faults.active == {}
+    vehicle.failure_enabled = True
+    code, out, err = gcs(capsys, vehicle, "fault", "inject", "motor", "off", "--instance", "2")
+    assert code == 0 and "motor off (instance 2): ACCEPTED" in out, err
+    assert [f.id for f, _ in vehicle.faults.pending] == ["mavlink.motor.2"]
+    code, _, err = gcs(capsys, vehicle, "fault", "inject", "motor", "off", "--instance", "7")
+    assert code == 1 and "DENIED" in err and "motors 1-4 (0: all), not 7" in err
+    code, _, err = gcs(capsys, vehicle, "fault", "inject", "battery", "off")
+    assert code == 1 and "UNSUPPORTED" in err and "SYSTEM_BATTERY is not simulated" in err
+    assert [f.id for f, _ in vehicle.faults.pending] == ["mavlink.motor.2"]     # refusals changed nothing
+    code, out, err = gcs(capsys, vehicle, "fault", "clear", "motor", "--instance", "2")
+    assert code == 0 and "motor cleared (instance 2): ACCEPTED" in out, err
+    assert vehicle.faults.pending == []
