@@ -137,3 +137,75 @@ def test_faults_injected_and_cleared_live_over_zenoh_act_from_the_next_step(tmp_
     on = (t > ev[0]["t"] + 1e-9) & (t <= ev[1]["t"] + 1e-9)
     assert (deficit[on] > 0.05).all() and (deficit[~on] == 0.0).all()
     assert s["plant_stats"]["faults"]["requests"] == {"accepted": 3, "refused": 1}
+
+
+INJECT_FAILURE, MOTOR, GYRO, OK, WRONG, OFF = 420, 101, 0, 0, 4, 1
+SHORTER = MISSION.replace("duration = 6.0", "duration = 3.0").replace("hold = 2.0", "hold = 1.0")
+
+
+def test_failures_injected_over_mavlink_reach_the_plant_and_act_within_one_step(tmp_path):
+    """MAV_CMD_INJECT_FAILURE from a ground station: DENIED while SYS_FAILURE_EN = 0; set to 1 (live), a
+    motor fault (WRONG: rotor 1 loses half its thrust) and a sensor fault (gyro WRONG: +0.1 rad/s on x)
+    travel to the plant with the next actuator reply and act from the step that begins at their arrival
+    there; FAILURE_TYPE_OK removes each; a motor the vehicle does not have is refused with the reason."""
+    (tmp_path / "m.toml").write_text(SHORTER)
+    got, imu = {}, []
+
+    def during(v, pids):
+        v._listeners.append(lambda m: imu.append((v.vehicle_time, m.xgyro)) if m.get_type() == "HIGHRES_IMU" else None)
+        assert v.command(511, (105, 20000)) == 0                       # HIGHRES_IMU at 50 Hz: the gyro
+        v.wait(lambda: False, 0.5)
+        n = len(v.texts)
+        got["denied"] = v.command(INJECT_FAILURE, (MOTOR, WRONG, 1))
+        v.wait(lambda: len(v.texts) > n, 0.5)
+        got["denied_text"] = [t for _, _, t in v.texts[n:]]
+        got["param"] = v.set_param("SYS_FAILURE_EN", 1)[0]
+        got["motor"] = v.command(INJECT_FAILURE, (MOTOR, WRONG, 1))
+        got["gyro"] = v.command(INJECT_FAILURE, (GYRO, WRONG, 0))
+        n = len(v.texts)
+        got["motor7"] = v.command(INJECT_FAILURE, (MOTOR, OFF, 7))
+        v.wait(lambda: len(v.texts) > n, 0.5)
+        got["motor7_text"] = [t for _, _, t in v.texts[n:]]
+        v.wait(lambda: False, 1.0)
+        got["gyro_on"] = v.vehicle_time
+        got["motor_ok"] = v.command(INJECT_FAILURE, (MOTOR, OK, 1))
+        got["gyro_ok"] = v.command(INJECT_FAILURE, (GYRO, OK, 0))
+        got["gyro_off"] = v.vehicle_time
+        v.wait(lambda: False, 0.5)
+
+    status, s = fly(SitlOptions(scenario="S1", mission=str(tmp_path / "m.toml"), out=str(tmp_path),
+                                free_ports=True, quiet=True, during_flight=during))
+    assert status == 0 and s["completed"], s.get("outcome")
+    assert got["denied"] == 2 and any("SYS_FAILURE_EN" in t for t in got["denied_text"]), got
+    assert got["param"] and (got["motor"], got["gyro"], got["motor_ok"], got["gyro_ok"]) == (0, 0, 0, 0), got
+    assert got["motor7"] == 2 and any("not 7" in t for t in got["motor7_text"]), got
+    plant = read_log(tmp_path / "plant.mcap")
+    commands = [(t, m) for t, m in plant.messages("/plant/events") if m["kind"] == "fault_command"]
+    assert [(m["unit"], m["type"], m["result"]) for _, m in commands] == [
+        ("SYSTEM_MOTOR", "WRONG", "ACCEPTED"), ("SENSOR_GYRO", "WRONG", "ACCEPTED"),
+        ("SYSTEM_MOTOR", "OFF", "DENIED"), ("SYSTEM_MOTOR", "OK", "ACCEPTED"), ("SENSOR_GYRO", "OK", "ACCEPTED")]
+    ev = {(e["id"], e["event"]): e["t"] for e in _events(plant)}
+    assert set(ev) == {("mavlink.motor.1", "injected"), ("mavlink.motor.1", "cleared"),
+                       ("mavlink.gyro.1", "injected"), ("mavlink.gyro.1", "cleared")}
+    arrived = [t for t, _ in commands]
+    # each acts on (or is gone from) the step that begins at its arrival at the plant
+    assert ev[("mavlink.motor.1", "injected")] == pytest.approx(arrived[0], abs=1e-9)
+    assert ev[("mavlink.gyro.1", "injected")] == pytest.approx(arrived[1], abs=1e-9)
+    assert ev[("mavlink.motor.1", "cleared")] == pytest.approx(arrived[3], abs=1e-9)
+    assert ev[("mavlink.gyro.1", "cleared")] == pytest.approx(arrived[4], abs=1e-9)
+    # the rotor withholds thrust over exactly those steps (a logged state ends the step before it)
+    w = plant.series("/plant/wrench")
+    t, deficit = np.asarray(w["t"]), np.asarray(w["deficit_thrust"])
+    on = (t > ev[("mavlink.motor.1", "injected")] + 1e-9) & (t <= ev[("mavlink.motor.1", "cleared")] + 1e-9)
+    assert on.sum() > 50 and (deficit[on] > 0.3).all() and (deficit[~on] == 0.0).all()
+    # the gyro the vehicle received read 0.1 rad/s more on x while the fault acted, and not after
+    rates = np.asarray([x for tv, x in imu if ev[("mavlink.gyro.1", "injected")] + 0.05 < tv < got["gyro_on"]])
+    after = np.asarray([x for tv, x in imu if tv > got["gyro_off"] + 0.05])
+    assert len(rates) > 20 and len(after) > 10 and abs(rates.mean() - 0.1) < 0.02 and abs(after.mean()) < 0.02
+    # how long from the vehicle taking the command (its log) to the plant step the fault acts at
+    ap = read_log(tmp_path / "autopilot.mcap")
+    taken = [t for t, m in ap.messages("/autopilot/events")
+             if m.get("kind") == "failure_injection" and m["stage"] == "requested"]
+    lat = [ev[("mavlink.motor.1", "injected")] - taken[0], ev[("mavlink.gyro.1", "injected")] - taken[1]]
+    print(f"INJECT_FAILURE latency, vehicle took it -> plant step it acts at: {[round(x * 1e3, 3) for x in lat]} ms")
+    assert all(0.0 < x <= 0.002 + 1e-9 for x in lat), lat

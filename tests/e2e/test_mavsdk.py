@@ -186,6 +186,7 @@ def mavsdk_vehicle(sitl):
     with vehicle.connection(my_port) as v:
         assert v.wait_heartbeat(20.0), vehicle.dead() or "no heartbeat from the autopilot"
         ses = Session(v, mav_port)
+        ses.vehicle = vehicle
         try:
             yield v, ses, ses.discover()
         finally:
@@ -490,3 +491,42 @@ def test_mavsdk_gets_the_gps_global_origin_and_uploads_a_geofence(sitl):
         assert v.command(400, (1.0,)) == 2                                  # arm: DENIED
         v.wait(lambda: len(v.texts) > before, 1.0)
         assert any("pre-arm: geofence: inside an exclusion circle" in t for _, _, t in v.texts[before:]), v.texts
+
+
+def test_mavsdk_failure_plugin_injects_through_the_vehicle_into_the_plant(sitl):
+    """MAVSDK's Failure plugin: with SYS_FAILURE_EN = 0 it is refused (DISABLED, or DENIED); set to 1
+    through the Param plugin, Failure.inject sends MAV_CMD_INJECT_FAILURE, which the vehicle forwards to
+    the plant: GPS off and back (OK) succeed, a battery failure is UNSUPPORTED and motor 7 DENIED, with
+    the plant's reasons as STATUSTEXT. The plant's own count of what it was asked says the same."""
+    from mavsdk.plugins.failure.failure import Failure, FailureError, FailureResult, FailureType, FailureUnit
+
+    with mavsdk_vehicle(sitl) as (v, ses, system):
+        failure, param = Failure(system), Param(system)
+        rec = ses.rec = Recorder(Telemetry(system))
+
+        def inject(unit, kind, instance=0):
+            try:
+                return failure.inject(unit, kind, instance)
+            except FailureError as exc:
+                return exc.result
+        # refused: by MAVSDK itself if it has read the parameter by now, else by the vehicle, naming it
+        first = inject(FailureUnit.SENSOR_GPS, FailureType.OFF)
+        assert first in (FailureResult.DISABLED, FailureResult.DENIED), first
+        if first == FailureResult.DENIED:
+            ses.until(lambda: any("SYS_FAILURE_EN" in t for t in rec.texts), 5.0, "no reason for the refusal")
+        # the plugin reads SYS_FAILURE_EN when it starts (and races a change made meanwhile): set it
+        # through the Param plugin, then start a fresh Failure plugin
+        failure.destroy()
+        param.set_param_int("SYS_FAILURE_EN", 1)
+        v.pump(0.05)                      # what queued up for us meanwhile (the broadcast echoes of 0)
+        assert v.read_param("SYS_FAILURE_EN").value == 1
+        failure = Failure(system)
+        assert inject(FailureUnit.SENSOR_GPS, FailureType.OFF) == FailureResult.SUCCESS
+        assert inject(FailureUnit.SYSTEM_BATTERY, FailureType.OFF) == FailureResult.UNSUPPORTED
+        assert inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 7) == FailureResult.DENIED
+        assert inject(FailureUnit.SENSOR_GPS, FailureType.OK) == FailureResult.SUCCESS
+        ses.until(lambda: any("not 7" in t for t in rec.texts), 5.0, "MAVSDK got no reason for motor 7")
+        assert any("SYSTEM_BATTERY is not simulated" in t for t in rec.texts), rec.texts
+    ses.vehicle.stop()
+    stats = ses.vehicle.plant.tagged("PLANT STATS")
+    assert stats["faults"]["mavlink"] == {"accepted": 2, "refused": 2} and stats["faults"]["active"] == [], stats
