@@ -56,6 +56,7 @@ class VehicleConnection:
         self.heartbeat = None
         self.latest: dict[str, object] = {}
         self.texts: list[tuple[float, int, str]] = []
+        self._chunks: dict[int, list[str]] = {}      # STATUSTEXT chunks of texts not yet complete, by id
         self.reached: list[int] = []
         self.acks: list = []
         self.debug: dict[str, tuple[float, float, float]] = {}   # DEBUG_VECT by name (POS_ERR, F_HAT, ...)
@@ -117,7 +118,7 @@ class VehicleConnection:
         if kind == "HEARTBEAT":
             self.heartbeat = m
         elif kind == "STATUSTEXT":
-            self.texts.append((self.vehicle_time, m.severity, m.text))
+            self._statustext(m)
         elif kind == "MISSION_ITEM_REACHED":
             self.reached.append(m.seq)
         elif kind == "COMMAND_ACK":
@@ -127,6 +128,21 @@ class VehicleConnection:
             self.debug[name.split("\x00", 1)[0]] = (m.x, m.y, m.z)
         for fn in self._listeners:
             fn(m)
+
+    def _statustext(self, m) -> None:
+        """A text, or one 50-byte chunk of a longer one (MAVLink 2: id != 0, chunk_seq counting up; the
+        last chunk is shorter): kept whole, when its last chunk has come (at most 8 pending texts)."""
+        text_id = getattr(m, "id", 0)
+        if not text_id:
+            self.texts.append((self.vehicle_time, m.severity, m.text))
+            return
+        parts = self._chunks.setdefault(text_id, [])
+        parts.append(m.text)
+        if len(m.text) < 50 or len(parts) >= 20:
+            del self._chunks[text_id]
+            self.texts.append((self.vehicle_time, m.severity, "".join(parts)))
+        elif len(self._chunks) > 8:
+            self._chunks.pop(next(iter(self._chunks)))
 
     def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         """Pump until predicate() holds or timeout_s of vehicle time passes."""

@@ -11,7 +11,7 @@ A sans-IO state machine, one request at a time, on the vehicle's clock:
     QUEUED --sent(now)--> SENT                it went out with that reply
     SENT --from_plant(COMMAND_ACK)--> ANSWERED   the plant's result (and the STATUSTEXT before it: why)
     ANSWERED --poll(now)--> IDLE              the final result for the GCS
-    QUEUED/SENT --poll(now >= deadline)--> IDLE   FAILED: "the plant did not answer within 0.5 s"
+    QUEUED/SENT --poll(now >= deadline)--> IDLE   FAILED: "plant did not answer in 0.5 s"
 
 `request` answers IN_PROGRESS when it forwarded (the command service then polls `poll` as a long-running
 command: IN_PROGRESS at once, the final COMMAND_ACK when the plant has answered), DENIED when disabled
@@ -34,7 +34,7 @@ from ..link.mavlink_ids import (MAV_CMD_INJECT_FAILURE, MAV_RESULT_ACCEPTED, MAV
 
 IDLE, QUEUED, SENT, ANSWERED = "idle", "queued", "sent", "answered"
 PLANT_COMPID = 200          # the plant's component id on the HIL link (as Gazebo's mavlink interface)
-DISABLED_TEXT = "failure injection disabled: set SYS_FAILURE_EN to 1"
+DISABLED_TEXT = "failure injection disabled (SYS_FAILURE_EN = 0)"   # fits one STATUSTEXT
 
 
 class FailureInjection:
@@ -93,14 +93,13 @@ class FailureInjection:
                     self.say(f"plant: {text}", MAV_SEVERITY_INFO)
             else:
                 self.counts["refused"] += 1
-                self.say(f"INJECT_FAILURE refused by the plant: {text or RESULT_NAMES.get(result, result)}",
-                         MAV_SEVERITY_WARNING)
+                self.say(f"plant: {text or RESULT_NAMES.get(result, result)}", MAV_SEVERITY_WARNING)
             return result, 100
         if self.state in (QUEUED, SENT) and now >= self._deadline:
             self.state = IDLE
             self.outbox.clear()
             self.counts["timeouts"] += 1
-            text = f"INJECT_FAILURE: the plant did not answer within {self.timeout_s:g} s"
+            text = f"INJECT_FAILURE: plant did not answer in {self.timeout_s:g} s"
             self._log(now, "timeout", text=text)
             self.say(text, MAV_SEVERITY_WARNING)
             return MAV_RESULT_FAILED, 0

@@ -115,7 +115,7 @@ def test_no_answer_within_the_timeout_of_vehicle_time_fails_saying_so():
     fi.sent(10.001)
     assert fi.poll(10.499) == (None, 0)
     assert fi.poll(10.5) == (FAILED, 0) and fi.state == IDLE
-    assert "plant did not answer within 0.5 s" in said[-1][0]
+    assert "plant did not answer in 0.5 s" in said[-1][0]
     plant_answer(fi, ACCEPTED)                            # too late: not taken for anything
     assert fi.counts["stray_answers"] == 1 and fi.state == IDLE
 
