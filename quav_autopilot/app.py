@@ -116,6 +116,7 @@ class Autopilot:
         self.vehicle.publish_imu_offsets(self.imu_offsets)
         self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
+        self._tick_t = 0.0              # real time: the time of the last control period (control_tick)
 
     # ------------------------------------------------------------------ what the services are given
 
@@ -272,6 +273,7 @@ class Autopilot:
     def control_tick(self, t: float) -> None:
         """Real-time mode: one control period at the runner's clock t [s]."""
         self._control(t)
+        self._tick_t = t
         self._new_sample = True
 
     def _control(self, t: float) -> None:
@@ -366,7 +368,8 @@ class Autopilot:
     def _forward(self, time_usec: int) -> bytes:
         frames = b"".join(self.encoder.frame(MSG_ID_COMMAND_LONG, p, _CMD_CRC[MSG_ID_COMMAND_LONG])
                           for p in self._hil_out)
-        self.failure.sent(time_usec * 1e-6)
+        # stamped on the clock the GCS side runs on (real time: the control step's, not the runner's raw one)
+        self.failure.sent(self.clock.now if self.cfg.lockstep else self._tick_t)
         return frames
 
     def _now_s(self, now_us: int | None) -> float:

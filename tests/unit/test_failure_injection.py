@@ -247,8 +247,10 @@ class Loop:
     """The autopilot app and the plant's HilLink in lockstep, datagrams handed over by calls; a GCS
     (pymavlink, sysid 255) on ap.gcs, served every 4 ms of vehicle time as the runner does."""
 
-    def __init__(self, enabled: bool):
-        self.ap = Autopilot(autopilot_config(overrides={"failure_injection.enabled": enabled}), controller_config())
+    def __init__(self, enabled: bool, lockstep: bool = True):
+        self.lockstep = lockstep
+        self.ap = Autopilot(autopilot_config(overrides={"failure_injection.enabled": enabled,
+                                                        "hil.lockstep": lockstep}), controller_config())
         self.ap.attach_gcs(GcsLink(self.ap.vehicle, params=self.ap.param_service))
         self.plant = Plant(load_vehicle(), 0.001, position=(0.0, 0.0, -2.0), held=True)
         self.hil = HilLink(self.plant)
@@ -260,16 +262,23 @@ class Loop:
     def run(self, steps: int, command=None) -> None:
         for _ in range(steps):
             t = self.hil.time_us
-            reply = self.ap.on_hil(self.hil.sample())
+            if self.lockstep:
+                reply = self.ap.on_hil(self.hil.sample())
+                now = self.ap.clock.now
+            else:                       # free-running: the runner's clock (here: the plant's, no lag)
+                self.ap.on_hil(self.hil.sample(), t)
+                now = t * 1e-6
+                self.ap.control_tick(now)
+                reply = self.ap.actuator_message(t)
             self.hil_frames += [f.msgid for f in self.parser.feed(reply)]
-            self.hil.feed(reply, None, t)
+            self.hil.feed(reply, None, t if self.lockstep else None)
             self.hil.advance()
             if t % 4000 == 0:
                 if command is not None:
-                    self.handled_at = self.ap.clock.now
-                    self.to_gcs += self.ap.gcs.handle(command, self.ap.clock.now)
+                    self.handled_at = now
+                    self.to_gcs += self.ap.gcs.handle(command, now)
                     command = None
-                self.to_gcs += self.ap.gcs.tick(self.ap.clock.now)
+                self.to_gcs += self.ap.gcs.tick(now)
 
     def acks(self) -> list:
         return [(a.command, a.result) for a in self.to_gcs if a.get_type() == "COMMAND_ACK"]
@@ -309,3 +318,17 @@ def test_the_gcs_gets_the_plants_verdict_and_the_fault_acts_a_step_after_the_veh
     events = lp.ap.failure.take_events()
     assert [e["stage"] for e in events] == ["requested", "forwarded", "answered"] * 2
     assert events[1]["t"] - events[0]["t"] == pytest.approx(0.001)
+
+
+def test_free_running_the_same_exchange_works_on_the_runners_clock():
+    lp = Loop(enabled=True, lockstep=False)
+    lp.run(3)
+    lp.run(10, inject(GPS, WRONG, 0))
+    lp.run(10, inject(GPS, OK, 0))
+    lp.run(10)
+    assert lp.acks() == [(INJECT, IN_PROGRESS), (INJECT, ACCEPTED)] * 2
+    events = [e["event"] for e in lp.hil.fault_events]
+    assert events == ["injected", "cleared"] and lp.hil.faults.schedule.active == {}
+    stages = lp.ap.failure.take_events()
+    assert [e["stage"] for e in stages] == ["requested", "forwarded", "answered"] * 2
+    assert stages[1]["t"] - stages[0]["t"] == pytest.approx(0.001)      # one control period later
