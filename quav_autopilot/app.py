@@ -183,7 +183,7 @@ class Autopilot:
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
             elif mid == MSG_ID_COMMAND_ACK or mid == MSG_ID_STATUSTEXT:
-                self.failure.from_plant(mid, frame.payload, self._now_s(now_us))
+                self.failure.from_plant(mid, frame.payload, self._answer_time(sample_us, now_us))
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -372,9 +372,12 @@ class Autopilot:
         self.failure.sent(self.clock.now if self.cfg.lockstep else self._tick_t)
         return frames
 
-    def _now_s(self, now_us: int | None) -> float:
-        """Vehicle time of a datagram being taken: the lockstep clock, or the runner's (real time)."""
-        return self.clock.now if now_us is None else now_us * 1e-6
+    def _answer_time(self, sample_us: int | None, now_us: int | None) -> float:
+        """Vehicle time of a plant answer being taken: its sample's (lockstep: the sample comes first in
+        the datagram), or the GCS side's clock (real time)."""
+        if now_us is not None:
+            return self._tick_t
+        return self.clock.now if sample_us is None else sample_us * 1e-6
 
     # ------------------------------------------------------------------ bookkeeping (off the hot path)
 

@@ -317,7 +317,9 @@ def test_the_gcs_gets_the_plants_verdict_and_the_fault_acts_a_step_after_the_veh
     assert any("not 7" in t for t in lp.texts()) and list(sch.active) == ["mavlink.motor.1"]
     events = lp.ap.failure.take_events()
     assert [e["stage"] for e in events] == ["requested", "forwarded", "answered"] * 2
+    # forwarded with the next reply (1 ms), answered in the plant's sample after that one (2 ms)
     assert events[1]["t"] - events[0]["t"] == pytest.approx(0.001)
+    assert events[2]["t"] - events[0]["t"] == pytest.approx(0.002)
 
 
 def test_free_running_the_same_exchange_works_on_the_runners_clock():
