@@ -49,7 +49,8 @@ as ``step_us`` (work between the reply's arrival and the sample's send, pacing e
 The log (plant.mcap, simulated time): TruthRecorder's /plant/truth and /plant/wrench at
 ``log_rate_hz`` (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
-disarmed, auto, bad_controls, timeout, stop from here), metadata ``plant`` (scenario, vehicle,
+disarmed, auto, bad_controls, timeout, stop and fault_command (a MAV_CMD_INJECT_FAILURE from the
+autopilot, as answered, at the plant time it arrived) from here), metadata ``plant`` (scenario, vehicle,
 seed, transport, lockstep, speed, command line, ...), ``sensors`` (the effective sensor config)
 and at the end ``plant.stats``. In lockstep the log holds nothing wall-clock dependent
 (``record_wall_time`` off) so identical runs give identical logs; wall-clock figures go to the
