@@ -1,8 +1,10 @@
 """MAV_CMD_INJECT_FAILURE: the vehicle hands the failure to the plant, which simulates it physically.
 
 The autopilot never fakes a failure inside itself (a sensor it pretends is off, a motor it stops): the
-command goes to the plant over the HIL link, and the ground station gets the plant's verdict. Gated by
-`SYS_FAILURE_EN` (PX4's parameter, 0 by default: DENIED with a STATUSTEXT naming it, as PX4 does).
+command goes to the plant over the HIL link, and the ground station gets the plant's verdict. Where we
+differ from PX4: its SITL simulates these failures in the autopilot's own simulator and sensor modules;
+here the simulated vehicle does, physically. Gated by `SYS_FAILURE_EN` (PX4's parameter, 0 by default:
+DENIED with a STATUSTEXT naming it, as PX4 does).
 
 A sans-IO state machine, one request at a time, on the vehicle's clock:
 
