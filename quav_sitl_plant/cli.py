@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UDP/TCP port to bind on 127.0.0.1 (default 14600+N for udp, 4560+N for tcp)")
     g.add_argument("--zenoh-endpoint", default=None, metavar="EP",
                    help="Zenoh listen endpoint (default tcp/127.0.0.1:7447+N)")
+    g.add_argument("--autopilot-port", type=_int_range("--autopilot-port", 1, 65535), default=None,
+                   help="udp: pair with the autopilot sending from 127.0.0.1:PORT from the start (quav-autopilot "
+                        "--hil-port; default: the first valid sender)")
     g.add_argument("--fault-endpoint", default=None, metavar="EP",
                    help="serve live fault requests over Zenoh on this listen endpoint, e.g. "
                         "tcp/127.0.0.1:7460 (any HIL transport; default: off)")
@@ -139,6 +142,8 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
         from quav_wire.transport import check_zenoh_endpoint
 
         check_zenoh_endpoint(args.fault_endpoint)
+    if args.autopilot_port is not None and args.transport != "udp":
+        raise ValueError("--autopilot-port is for --transport udp (TCP takes one connection, Zenoh has no address)")
     if args.port is not None and args.transport == "zenoh":
         raise ValueError("--port is for udp/tcp; use --zenoh-endpoint with --transport zenoh")
     from quav_telemetry import log_path
@@ -149,7 +154,7 @@ def config_from_args(args: argparse.Namespace, argv: list[str]):
                      rate_hz=args.rate, duration_s=args.duration, timeout_s=args.timeout, out=out,
                      log_rate_hz=args.log_rate, integrator=args.integrator, spin_us=max(0.0, args.spin_us),
                      max_catchup_s=args.max_catchup_ms * 1e-3, fault_endpoint=args.fault_endpoint,
-                     command_line=["quav-plant", *argv])
+                     autopilot_port=args.autopilot_port, command_line=["quav-plant", *argv])
 
 
 def main(argv: list[str] | None = None) -> int:

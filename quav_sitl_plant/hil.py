@@ -32,7 +32,13 @@ datagram per step, frames concatenated in this order):
                      ind/true airspeed = |v| [cm/s] (no wind), x/y/zacc [mG] = the ideal
                      accelerometer (body specific force, (0, 0, -1000) at rest).
 
-Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
+Incoming (frames whose sysid is not the autopilot's are dropped). Pairing: the first valid
+autopilot message (HEARTBEAT, HIL_ACTUATOR_CONTROLS or a COMMAND_LONG to this plant) pairs the link
+with its source address (UDP; None on TCP and Zenoh, which have none) and its compid, unless
+``peer`` was given up front (``quav-plant --autopilot-port``). From then on a datagram from any other
+address is dropped unparsed (``foreign_source``) and a frame with another compid is dropped
+(``foreign_compid``): no later frame moves the sensor stream or reaches an actuator path, lockstep
+or not (flags = 0 included).
 
   HIL_ACTUATOR_CONTROLS (93)  controls[0..3] = motors 1..4, normalised u in [0, 1] →
                      w = u · omega_max (rotors.omega_from_command). A message with a NaN/inf or
@@ -40,7 +46,7 @@ Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
                      previous command is kept (its mode is ignored too), but it still answers the
                      sample. mode bit 128 SAFETY_ARMED: disarmed ⇒ rotors commanded to 0 (as
                      Gazebo's plugin does); bit 4 AUTO_ENABLED. flags bit 0 LOCKSTEP.
-  HEARTBEAT (0)      the autopilot's kick: its source address becomes the peer.
+  HEARTBEAT (0)      the autopilot's kick: the first one's source address becomes the peer.
   COMMAND_LONG (76)  to this plant (target sysid, compid 200 or 0): MAV_CMD_INJECT_FAILURE, forwarded by
                      the autopilot from a ground station; scheduled as live faults at once
                      (faults/mavlink_commands.py; the fault model is attached on the first one) and
@@ -95,7 +101,7 @@ class HilCounters:
 
     __slots__ = ("datagrams", "actuator", "heartbeat", "replies", "applied", "wrong_sysid",
                  "ignored_msgid", "bad_controls", "stale_reply", "time_ahead", "empty_datagram",
-                 "samples", "encode_fallback", "commands")
+                 "samples", "encode_fallback", "commands", "foreign_source", "foreign_compid")
 
     def __init__(self) -> None:
         for name in self.__slots__:
@@ -108,11 +114,12 @@ class HilCounters:
 class HilLink:
     """See the module doc. plant: the Plant (its t0 must be 0); sensors: a SensorSuite;
     sysid: the vehicle's system id (instance + 1), used for sending and expected from the
-    autopilot unless ``autopilot_sysid`` says otherwise; stream: parse a byte stream (TCP)."""
+    autopilot unless ``autopilot_sysid`` says otherwise; stream: parse a byte stream (TCP);
+    peer: the autopilot's source address, paired from the start (None: the first valid one)."""
 
     def __init__(self, plant: Plant, sensors: SensorSuite | None = None, *, sysid: int = 1,
                  compid: int = PLANT_COMPID, autopilot_sysid: int | None = None,
-                 stream: bool = False) -> None:
+                 stream: bool = False, peer: tuple | None = None) -> None:
         dt_us = plant.dt * 1e6
         if abs(dt_us - round(dt_us)) > 1e-6 or round(dt_us) < 1:
             raise ValueError(f"the physics step must be a whole number of microseconds, got {plant.dt!r} s")
@@ -133,7 +140,8 @@ class HilLink:
         self._body_vel = self.sensors.odometry_velocity_frame == "body_frd"
         self._child = MAV_FRAME_BODY_FRD if self._body_vel else MAV_FRAME_LOCAL_NED
         # state of the incoming side
-        self.peer = None                    # source of the last valid autopilot message
+        self.peer = peer                    # the paired autopilot's source address (UDP), once known
+        self.peer_compid: int | None = None  # the paired autopilot's compid, from its first valid frame
         self.valid_messages = 0             # valid HEARTBEAT / HIL_ACTUATOR_CONTROLS so far
         self.omega_wire: tuple = _ZERO4     # rotor speeds [rad/s] of the last valid controls
         self.mode = 0
@@ -231,6 +239,10 @@ class HilLink:
         message (the reply to the sample of time ``awaiting_us``; any, when None)."""
         c = self._counts
         c.datagrams += 1
+        peer = self.peer
+        if peer is not None and source is not None and source != peer:
+            c.foreign_source += 1           # paired: another process's datagram is never parsed
+            return False
         frames = self.parser.feed(data)
         if not frames:
             c.empty_datagram += 1
@@ -238,9 +250,13 @@ class HilLink:
         got = False
         valid = False
         ap = self.autopilot_sysid
+        pcomp = self.peer_compid
         for f in frames:
             if f.sysid != ap:
                 c.wrong_sysid += 1
+                continue
+            if f.compid != pcomp and pcomp is not None:
+                c.foreign_compid += 1
                 continue
             mid = f.msgid
             if mid == MSG_ID_HIL_ACTUATOR_CONTROLS:
@@ -256,10 +272,13 @@ class HilLink:
                 valid = True
             else:
                 c.ignored_msgid += 1
+                continue
+            if pcomp is None:               # the first valid frame pairs the compid
+                self.peer_compid = pcomp = f.compid
         if valid:
             self.valid_messages += 1
-            if source is not None:
-                self.peer = source
+            if peer is None and source is not None:
+                self.peer = source          # the first valid datagram pairs the address
         if got:
             c.replies += 1
         return got
@@ -372,7 +391,8 @@ class HilLink:
                    "truncated": ps.truncated, "garbage_bytes": ps.garbage_bytes,
                    "empty_datagram": c.empty_datagram, "wrong_sysid": c.wrong_sysid,
                    "ignored_msgid": c.ignored_msgid, "bad_controls": c.bad_controls,
-                   "stale_reply": c.stale_reply}
+                   "stale_reply": c.stale_reply, "foreign_source": c.foreign_source,
+                   "foreign_compid": c.foreign_compid}
         return {"received": received, "dropped": dropped,
                 "notes": {"time_ahead": c.time_ahead, "seq_lost": ps.seq_lost,
                           "encode_fallback": c.encode_fallback}}

@@ -106,6 +106,7 @@ class RunConfig:
     resend_s: float = 0.05
     max_catchup_s: float = 0.005        # free-run: lateness caught up; beyond it the clock re-bases
     fault_endpoint: str | None = None   # Zenoh endpoint of the live fault service (None: off)
+    autopilot_port: int | None = None   # udp: the autopilot's source port, paired from the start
     command_line: list[str] = field(default_factory=list)
 
     @property
@@ -130,6 +131,7 @@ class RunConfig:
                 "dt_s": self.dt, "integrator": self.integrator, "duration_s": self.duration_s,
                 "timeout_s": self.timeout_s, "max_catchup_s": self.max_catchup_s, "log_rate_hz": self.log_rate_hz,
                 "faults": [f.as_dict() for f in sc.faults], "fault_endpoint": self.fault_endpoint,
+                "autopilot_port": self.autopilot_port,
                 "command_line": " ".join(self.command_line)}
 
 
@@ -203,7 +205,8 @@ class Runner:
                               spin_s=cfg.spin_us * 1e-6,
                               zenoh_endpoint=cfg.zenoh_endpoint)
         try:
-            self.hil = HilLink(self.plant, self.sensors, sysid=cfg.sysid, stream=self.link.stream)
+            peer = None if cfg.autopilot_port is None else ("127.0.0.1", cfg.autopilot_port)
+            self.hil = HilLink(self.plant, self.sensors, sysid=cfg.sysid, stream=self.link.stream, peer=peer)
             self.log = None
             self.rec = None
             if cfg.out:
@@ -250,6 +253,8 @@ class Runner:
         self.feed_errors = 0
         self.last_feed_error: str | None = None
         self._peer = None
+        if self.hil.peer is not None:       # paired from the command line: samples go there at once
+            self._peer = self.link.peer = self.hil.peer
 
     # ------------------------------------------------------------------ helpers
 

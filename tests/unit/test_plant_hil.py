@@ -354,10 +354,11 @@ def test_bad_input_is_dropped_and_counted_never_raises(vehicle):
     foreign = encode_frame(76, bytes(33), sysid=1, compid=1, crc_extra=152)   # COMMAND_LONG
     cases = [b"", b"\x00" * 40, b"hello world", bytes(bad_crc), good[:-3], wrong_sys, foreign, own]
     for data in cases:
-        assert not link.feed(data, ("10.0.0.1", 9), 0)
+        assert not link.feed(data, ("127.0.0.1", 1), 0)                  # from the paired peer: parsed
     d = link.counts()["dropped"]
     assert d["bad_crc"] == 1 and d["truncated"] >= 1 and d["wrong_sysid"] == 1
-    assert d["empty_datagram"] >= 4 and d["ignored_msgid"] >= 1 + 4     # COMMAND_LONG + own 4 msgs
+    assert d["empty_datagram"] >= 4 and d["ignored_msgid"] >= 1         # COMMAND_LONG
+    assert d["foreign_compid"] >= 4                                      # our own 4 msgs (compid 200)
     assert d["garbage_bytes"] > 0
     assert link.valid_messages == n0 and link.peer == ("127.0.0.1", 1)   # garbage never moves the peer
     assert link.omega_cmd == (omega_from_command(f32(0.2), vehicle.omega_max),) * 4
@@ -369,6 +370,37 @@ def test_bad_input_is_dropped_and_counted_never_raises(vehicle):
         link.feed(blob, None, 0)
         link.feed(blob, None, None)
     assert link.feed(actuator(0, 0.4), None, 0)
+
+
+def test_the_first_valid_peer_pairs_the_link_and_no_stranger_reaches_an_actuator_path(vehicle):
+    """Trust: the first valid autopilot datagram pairs the address and compid; later ones from another
+    address (or compid) are dropped and counted, whatever the lockstep flag (fails on the old code, where
+    any valid frame with the autopilot's sysid moved the peer and flags = 0 answered the sample)."""
+    plant, link = held_link(vehicle)
+    me, stranger = ("127.0.0.1", 5000), ("127.0.0.1", 5001)
+    assert link.feed(actuator(0, 0.2, mode=0), me, 0)
+    before = link.omega_wire
+    attacks = [AP.heartbeat(2, 12, 0, 0, 3), actuator(1000, 1.0), actuator(1000, 1.0, flags=0)]
+    for data in attacks:
+        assert not link.feed(data, stranger, 1000)                       # lockstep, awaiting sample 1
+        assert not link.feed(data, stranger, None)                       # free-running
+    d = link.counts()["dropped"]
+    assert d["foreign_source"] == 6 and link.peer == me
+    assert link.omega_wire == before and not link.armed and link.counters.applied == 1
+    other_comp = Encoder(1, 2)                                           # same sysid, other component
+    for src in (me, None):                                               # None: TCP / Zenoh, no address
+        assert not link.feed(actuator(1000, 1.0, flags=0, enc=other_comp), src, None)
+    assert link.counts()["dropped"]["foreign_compid"] == 2 and not link.armed
+    assert link.feed(actuator(1000, 0.3), me, 1000) and link.armed       # the paired autopilot still flies
+
+
+def test_a_peer_given_up_front_is_the_only_one_ever_heard(vehicle):
+    plant = Plant(vehicle, 0.001, position=(0.0, 0.0, -2.0), held=True)
+    me = ("127.0.0.1", 5000)
+    link = HilLink(plant, SensorSuite(), peer=me)
+    assert not link.feed(actuator(0, 0.9), ("127.0.0.1", 4999), 0)      # first, but not the one named
+    assert link.counters.foreign_source == 1 and link.peer == me and link.valid_messages == 0
+    assert link.feed(actuator(0, 0.2), me, 0)
 
 
 def test_stream_mode_reassembles_split_frames(vehicle):
@@ -424,6 +456,7 @@ def test_ground_start_and_hover_hold(vehicle):
     (["--inertia", "guess"], "--inertia"),
     (["--port", "5000", "--transport", "zenoh"], "--port"),
     (["--zenoh-endpoint", "tcp/10.0.0.1:7447", "--transport", "zenoh"], "loopback"),
+    (["--autopilot-port", "5000", "--transport", "tcp"], "--autopilot-port"),
 ])
 def test_cli_rejects_bad_arguments(argv, needle, capsys):
     assert cli.main(argv) == 2
@@ -455,6 +488,9 @@ def test_cli_builds_the_run_config(tmp_path):
     assert cfg.sysid == 3 and not cfg.lockstep and cfg.speed == 0.0
     assert cfg.vehicle.mass == 0.975 and cfg.vehicle.inertia_set == "table"
     assert cfg.sensors["seed"] == 5 and cfg.scenario.start == "paper"
+    assert cfg.autopilot_port is None
+    args = cli.build_parser().parse_args(["--autopilot-port", "14580"])
+    assert cli.config_from_args(args, []).autopilot_port == 14580
 
 
 def test_step_stats_quantiles_with_bounded_memory():

@@ -494,3 +494,63 @@ def test_the_plant_loop_survives_an_exception_in_feed():
     assert runner.run().label == "completed"                 # the 0.1 s flown: 100 steps
     assert runner.feed_errors == 3 and events.count("feed_error") == 3
     assert runner.stats()["feed_errors"] == 3 and runner.plant.step_count == 100
+
+
+def test_a_stranger_on_the_hil_port_gets_no_sample_and_commands_no_rotor():
+    """Trust (the plant pairs with one autopilot), over real loopback UDP: mid-flight a second process
+    sends a valid HEARTBEAT and a flags = 0 armed full-thrust HIL_ACTUATOR_CONTROLS with the autopilot's
+    sysid. On the old code its heartbeat took the sensor stream and its command answered the sample (the
+    run then timed out); now both are dropped and counted, and the flight completes untouched."""
+    import socket
+    import threading
+
+    from quav_sitl_plant.runner import RunConfig, Runner
+    from quav_sitl_plant.scenario import load_scenario
+    from quav_sitl_plant.sensors import load_sensor_config
+    from quav_wire.transport import free_port
+
+    port = free_port("udp")
+    cfg = RunConfig(scenario=load_scenario("S1"), vehicle=load_vehicle(), sensors=load_sensor_config(),
+                    port=port, speed=0.0, duration_s=0.2, timeout_s=2.0, out=None)
+    runner = Runner(cfg)
+    ap, stranger = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    for s in (ap, stranger):
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(3.0)                          # an I/O guard only: the exchange is lockstep
+    plant_addr, enc, parser = ("127.0.0.1", port), Encoder(1, 1), FrameParser()
+    hijack = enc.heartbeat(2, 12, 0, 0, 3) + enc.hil_actuator_controls(0, (1.0,) * 16, 128 | 4, 0)
+
+    def autopilot():
+        ap.sendto(enc.heartbeat(2, 12, 0, 0, 3), plant_addr)
+        n = 0
+        try:
+            while True:
+                data, _ = ap.recvfrom(65536)
+                t = next(f.msg.time_usec for f in parser.feed(data) if f.msgid == MSG_ID_HIL_SENSOR)
+                n += 1
+                if n == 50:
+                    stranger.sendto(hijack, plant_addr)   # lands while the plant awaits reply 50
+                ap.sendto(enc.hil_actuator_controls(t, (0.0,) * 16, 0, 1), plant_addr)
+        except (OSError, StopIteration):
+            return
+    th = threading.Thread(target=autopilot, daemon=True)
+    th.start()
+    try:
+        status = runner.run()
+    finally:
+        runner.link.close()
+        ap.close()
+        th.join(5.0)
+    stranger.setblocking(False)
+    got = 0
+    try:
+        while stranger.recv(65536):
+            got += 1
+    except BlockingIOError:
+        pass
+    stranger.close()
+    assert status.label == "completed" and runner.plant.step_count == 200
+    assert got == 0                                                       # not one sample to the stranger
+    d = runner.stats()["dropped"]
+    assert d["foreign_source"] == 1 and runner.hil.counters.applied == runner.hil.counters.replies
+    assert not runner.hil.armed and max(runner.plant.rotor_command) == 0.0
