@@ -1,7 +1,9 @@
 """A ground station's MAVLink connection to one vehicle, on the vehicle's clock.
 
 The vehicle sends telemetry to our UDP port (like QGroundControl's 14550); we learn its address from
-its first datagram and answer there. Every wait is bounded in the vehicle's time (time_boot_ms of its
+its first datagram and answer there, with a GCS HEARTBEAT (MAV_TYPE_GCS) at once and then every second
+of vehicle time, as QGC and MAVProxy do (the vehicle streams only to configured remotes and to senders
+of a HEARTBEAT, quav_autopilot/gcs_endpoint.py). Every wait is bounded in the vehicle's time (time_boot_ms of its
 messages: simulated time in lockstep), so a test or a script behaves the same at any speed factor; a
 wall-clock cap only guards against a vehicle that has stopped talking altogether.
 """
@@ -62,6 +64,7 @@ class VehicleConnection:
         self.debug: dict[str, tuple[float, float, float]] = {}   # DEBUG_VECT by name (POS_ERR, F_HAT, ...)
         self._listeners: list[Callable] = []
         self._last_rx = time.monotonic()
+        self._next_heartbeat: float | None = None   # vehicle time of our next HEARTBEAT (None: none sent)
         self.check: Callable[[], str | None] | None = None   # returns a reason to give up (e.g. a dead process)
 
     @property
@@ -101,6 +104,8 @@ class VehicleConnection:
                     self.vehicle_addr = addr
                 self._take(m)
                 out.append(m)
+        if self.vehicle_addr is not None and (self._next_heartbeat is None or self.vehicle_time >= self._next_heartbeat):
+            self._heartbeat()
         if self.check is not None:
             reason = self.check()
             if reason:
@@ -165,6 +170,15 @@ class VehicleConnection:
         return self.heartbeat is not None
 
     # ------------------------------------------------------------------ send
+
+    def _heartbeat(self) -> None:
+        """Our presence (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID), 1 Hz on the vehicle's clock."""
+        self._next_heartbeat = self.vehicle_time + 1.0
+        try:
+            self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                mavlink.MAV_STATE_ACTIVE))
+        except OSError:
+            pass                        # the vehicle's port is gone: pump reports the silence
 
     def send(self, msg) -> None:
         if self.vehicle_addr is None:

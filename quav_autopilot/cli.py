@@ -163,7 +163,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         hil = TcpLink((cfg.plant_host, cfg.tcp_port), listen=False, connect_timeout_s=cfg.silence_timeout_s)
     else:
         hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False, spin_s=spin_us * 1e-6)
-    ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes)
+    ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes, own_sysid=cfg.sysid)
     stop = Stop()
     stop.install()
     stop.requested = early_stop() is not None
@@ -177,8 +177,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
     finally:
         summary = ap.mission_summary()
         stats = {**ap.stats_dict(), "gcs": gcs.link_stats,
-                 "gcs_endpoint": {"sent": ep.sent, "received": ep.received, "bad": ep.bad,
-                                  "send_errors": ep.send_errors},
+                 "gcs_endpoint": ep.stats,
                  "hil_link": hil.stats.as_dict()}
         if log is not None:
             if summary is not None:

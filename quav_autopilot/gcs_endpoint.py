@@ -1,5 +1,21 @@
-"""The GCS UDP endpoint: one socket bound on loopback, telemetry sent to every configured remote, and
-replies taken from whoever writes to us. Malformed datagrams are counted, never raised."""
+"""The GCS UDP endpoint: one socket bound on loopback; who gets the telemetry, and who gets answers.
+
+Routing (MAVLink's rule: a system's messages go to the links it was heard on; broadcast goes to every
+known link; PX4 and mavlink-router learn a link's systems from what arrives on it):
+
+* telemetry (everything the vehicle sends unasked) goes to the configured remotes and to the peers:
+  addresses that sent a valid HEARTBEAT from another system id, each dropped after `peer_timeout_s`
+  (5 s) of vehicle time without one (MAVLink's rule of thumb: a system is gone after 5 missed 1 Hz
+  heartbeats), at most `max_peers` (8) at once: a HEARTBEAT from a ninth address is refused and counted;
+* a datagram from an address that is not a route (a "stranger": no HEARTBEAT, or beyond the cap) is still
+  read, and the direct answers to it (the COMMAND_ACK, PARAM_VALUE, MISSION_*, PING or TIMESYNC it asked
+  for) go back to it, cut at `reply_ratio` (4) bytes per byte it sent: a request cannot be a lever to send
+  a third party more than it sent (whole messages only; the rest is dropped and counted). Nothing else
+  goes to it: no stream, no later part of a parameter list.
+
+`now` is the vehicle's time [s], passed in by the caller (the endpoint reads no clock). Malformed
+datagrams are counted, never raised.
+"""
 from __future__ import annotations
 
 import os
@@ -12,29 +28,61 @@ from quav_wire.codec import pymavlink_crc_table  # noqa: E402
 from quav_wire.framing import FrameParser  # noqa: E402
 from quav_wire.transport import check_loopback  # noqa: E402
 
+PEER_TIMEOUT_S = 5.0
+MAX_PEERS = 8
+REPLY_RATIO = 4
+
+
+class Datagram:
+    """One received datagram: its source, its decoded messages, and what may still go back to it
+    (`credit` bytes; None: the source is a route, no limit)."""
+
+    __slots__ = ("source", "messages", "credit")
+
+    def __init__(self, source, messages: list, credit: int | None) -> None:
+        self.source, self.messages, self.credit = source, messages, credit
+
 
 class GcsEndpoint:
-    def __init__(self, local_port: int, remotes, host: str = "127.0.0.1"):
+    def __init__(self, local_port: int, remotes, host: str = "127.0.0.1", *, own_sysid: int | None = None,
+                 peer_timeout_s: float = PEER_TIMEOUT_S, max_peers: int = MAX_PEERS,
+                 reply_ratio: float = REPLY_RATIO):
         check_loopback(host)
         for h, _ in remotes:
             check_loopback(h)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, local_port))
         self.sock.setblocking(False)
-        self.remotes = list(remotes)
-        self.peers: set[tuple[str, int]] = set()   # GCSs that wrote to us (answered too)
+        self.remotes = list(dict.fromkeys(tuple(r) for r in remotes))
+        self.own_sysid = own_sysid
+        self.peer_timeout_s, self.max_peers, self.reply_ratio = peer_timeout_s, max_peers, reply_ratio
+        self.peers: dict[tuple[str, int], float] = {}   # HEARTBEAT senders -> vehicle time of the last one
+        self.routes: tuple = tuple(self.remotes)        # where telemetry goes: remotes, then peers
         self.mav = mavlink.MAVLink(None)
         # Frames are split per datagram by quav_wire (CRC-checked against every common message), so a
         # garbage datagram can never swallow the next one; pymavlink decodes the frames that pass.
         self.frames = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
         self.sent = self.received = self.send_errors = self.bad = 0
+        self.peers_refused = self.peers_expired = 0
+        self.stranger_datagrams = self.stranger_bytes_in = self.stranger_bytes_out = 0
+        self.stranger_refused = 0           # answers to strangers dropped beyond their credit
 
     @property
     def port(self) -> int:
         return self.sock.getsockname()[1]
 
-    def poll(self, limit: int = 64) -> list:
-        """Messages received since the last poll (never blocks)."""
+    @property
+    def stats(self) -> dict:
+        return {"sent": self.sent, "received": self.received, "bad": self.bad, "send_errors": self.send_errors,
+                "routes": len(self.routes), "peers": len(self.peers), "peers_refused": self.peers_refused,
+                "peers_expired": self.peers_expired, "stranger_datagrams": self.stranger_datagrams,
+                "stranger_bytes_in": self.stranger_bytes_in, "stranger_bytes_out": self.stranger_bytes_out,
+                "stranger_refused": self.stranger_refused}
+
+    def receive(self, now: float, limit: int = 64) -> list[Datagram]:
+        """The datagrams received since the last call (never blocks); expires silent peers first."""
+        if self.peers:
+            self._expire(now)
         out = []
         for _ in range(limit):
             try:
@@ -45,24 +93,76 @@ class GcsEndpoint:
                 self.send_errors += 1       # an ICMP error from an earlier send surfaces here
                 continue
             self.received += 1
-            self.peers.add(addr)
-            before = self.frames.stats.garbage_bytes + self.frames.stats.bad_crc + self.frames.stats.truncated
-            for frame in self.frames.feed(data):
-                try:
-                    out.append(self.mav.decode(bytearray(frame.raw)))
-                except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
-                    self.bad += 1
-            if self.frames.stats.garbage_bytes + self.frames.stats.bad_crc + self.frames.stats.truncated > before:
-                self.bad += 1
+            msgs = self._decode(data)
+            if addr not in self.peers and addr not in self.remotes:
+                if any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() != self.own_sysid for m in msgs):
+                    self._admit(addr, now)
+            elif addr in self.peers and any(m.get_type() == "HEARTBEAT" for m in msgs):
+                self.peers[addr] = now
+            if addr in self.peers or addr in self.remotes:
+                out.append(Datagram(addr, msgs, None))
+            else:
+                self.stranger_datagrams += 1
+                self.stranger_bytes_in += len(data)
+                out.append(Datagram(addr, msgs, int(len(data) * self.reply_ratio)))
         return out
 
-    def send(self, data: bytes) -> None:
-        for addr in {*self.remotes, *self.peers}:
+    def poll(self, limit: int = 64, now: float | None = None) -> list:
+        """The messages of `receive` (vehicle time `now`; None: peers never expire here)."""
+        return [m for d in self.receive(float("-inf") if now is None else now, limit) for m in d.messages]
+
+    def _decode(self, data: bytes) -> list:
+        st = self.frames.stats
+        before = st.garbage_bytes + st.bad_crc + st.truncated
+        msgs = []
+        for frame in self.frames.feed(data):
             try:
-                self.sock.sendto(data, addr)
-                self.sent += 1
-            except OSError:
-                self.send_errors += 1
+                msgs.append(self.mav.decode(bytearray(frame.raw)))
+            except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
+                self.bad += 1
+        if st.garbage_bytes + st.bad_crc + st.truncated > before:
+            self.bad += 1
+        return msgs
+
+    def _admit(self, addr, now: float) -> None:
+        if len(self.peers) >= self.max_peers:
+            self.peers_refused += 1
+            return
+        self.peers[addr] = now
+        self._reroute()
+
+    def _expire(self, now: float) -> None:
+        gone = [a for a, t in self.peers.items() if now - t > self.peer_timeout_s]
+        if gone:
+            for a in gone:
+                del self.peers[a]
+            self.peers_expired += len(gone)
+            self._reroute()
+
+    def _reroute(self) -> None:
+        self.routes = (*self.remotes, *self.peers)
+
+    def send(self, data: bytes, reply_to: Datagram | None = None) -> None:
+        """To every route; and, answering a stranger's datagram, to it while its credit lasts."""
+        for addr in self.routes:
+            self._sendto(data, addr)
+        if reply_to is not None and reply_to.credit is not None:
+            n = len(data)
+            if n > reply_to.credit:
+                self.stranger_refused += 1
+                return
+            reply_to.credit -= n
+            if self._sendto(data, reply_to.source):
+                self.stranger_bytes_out += n
+
+    def _sendto(self, data: bytes, addr) -> bool:
+        try:
+            self.sock.sendto(data, addr)
+        except OSError:
+            self.send_errors += 1
+            return False
+        self.sent += 1
+        return True
 
     def close(self) -> None:
         self.sock.close()

@@ -34,13 +34,14 @@ class Stop:
 
 def _service_gcs(ap: Autopilot, ep: GcsEndpoint, now: float) -> None:
     gcs = ap.gcs
-    for m in ep.poll():
-        try:
-            answers = gcs.handle(m, now)
-        except Exception as exc:    # GcsLink catches its handlers' errors; this is the net below it
-            ap.loop_error("gcs_handle", exc, now)
-            continue
-        _send_all(ap, ep, answers, now)
+    for d in ep.receive(now):
+        for m in d.messages:
+            try:
+                answers = gcs.handle(m, now)
+            except Exception as exc:    # GcsLink catches its handlers' errors; this is the net below it
+                ap.loop_error("gcs_handle", exc, now)
+                continue
+            _send_all(ap, ep, answers, now, d)   # answers: to the routes and to their asker (gcs_endpoint.py)
     try:
         out = gcs.tick(now)
     except Exception as exc:
@@ -49,7 +50,7 @@ def _service_gcs(ap: Autopilot, ep: GcsEndpoint, now: float) -> None:
     _send_all(ap, ep, out, now)
 
 
-def _send_all(ap: Autopilot, ep: GcsEndpoint, msgs, now: float) -> None:
+def _send_all(ap: Autopilot, ep: GcsEndpoint, msgs, now: float, reply_to=None) -> None:
     encode = ap.gcs.encode
     for out in msgs:
         try:
@@ -57,7 +58,7 @@ def _send_all(ap: Autopilot, ep: GcsEndpoint, msgs, now: float) -> None:
         except Exception as exc:    # one message that cannot be packed: the others still go
             ap.loop_error("gcs_encode", exc, now)
             continue
-        ep.send(data)
+        ep.send(data, reply_to)
 
 
 def _on_hil_guarded(ap: Autopilot, data: bytes, now_us: int | None = None):

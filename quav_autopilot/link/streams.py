@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from quav_wire.geodesy import alt_amsl, down_from_amsl, global_from_ned, ned_from_global
 from quav_wire.ints import INT16, INT32, UINT16, boot_ms, clamp_int, time_ns, time_us
 
@@ -324,9 +326,24 @@ BUILDERS = {
 ONE_SHOT = {**BUILDERS, MSG_AUTOPILOT_VERSION: autopilot_version, MSG_GPS_GLOBAL_ORIGIN: gps_global_origin}
 
 
+#: The output budget a GCS request cannot push the streams past [bytes/s to each destination], counted
+#: at each message's full MAVLink 2 size (12 + payload bytes, DEBUG_VECT x 4); the defaults use ~7.1 kB/s,
+#: HIGHRES_IMU at 250 Hz adds 18.8 kB/s. PX4 scales its streams to a per-link data rate (MAV_x_RATE) instead.
+OUTPUT_BUDGET_BYTES_S = 32000.0
+#: The shortest interval a request can set [us]: the GCS side's tick (app.GCS_PERIOD_US), i.e. <= 250 Hz.
+MIN_REQUEST_INTERVAL_US = 4000
+
+
+def wire_bytes(msgid: int) -> int:
+    """Bytes one stream message costs on the wire (MAVLink 2, untruncated; the DEBUG_VECT group counts 4)."""
+    size = 12 + mavlink.mavlink_map[msgid].unpacker.size
+    return size * len(DEBUG_VECTS) if msgid == MSG_DEBUG_VECT else size
+
+
 class StreamTable:
     """Which streams run at which interval. rates_hz: message id or name -> Hz (0 = off), over the
-    defaults. `due(now_us)` lists the ids whose grid point has come (each group advances once)."""
+    defaults. `due(now_us)` lists the ids whose grid point has come (each group advances once).
+    `request(msgid, interval_us)` is a GCS's SET_MESSAGE_INTERVAL, held to OUTPUT_BUDGET_BYTES_S."""
 
     def __init__(self, rates_hz=None) -> None:
         self._default_hz = dict(DEFAULT_RATES_HZ)
@@ -357,6 +374,34 @@ class StreamTable:
         else:
             self.groups[msgid] = RateGroup(f"msg{msgid}", 1e6 / interval_us)
         return True
+
+    def load_bytes_s(self, skip: int | None = None) -> float:
+        """The streams' output now [bytes/s to each destination], without stream `skip`."""
+        return sum(wire_bytes(m) * 1e6 / g.period_us for m, g in self.groups.items() if g is not None and m != skip)
+
+    def request(self, msgid: int, interval_us: float) -> tuple[bool, str]:
+        """SET_MESSAGE_INTERVAL from a GCS: (False, "") if not a stream; else (True, what was done differently
+        from the request, or ""), or (False, reason) when refused. An interval shorter than
+        MIN_REQUEST_INTERVAL_US, or one that would take the streams past OUTPUT_BUDGET_BYTES_S, is clamped
+        to the shortest that fits; refused when not even 0.1 Hz fits."""
+        if msgid not in BUILDERS:
+            return False, ""
+        if interval_us < 0:
+            return self.set_interval(msgid, interval_us), ""
+        want = interval_us if interval_us > 0 else (1e6 / self._default_hz[msgid] if self._default_hz.get(msgid) else 0)
+        if want == 0:                                   # back to a default of "off"
+            return self.set_interval(msgid, 0), ""
+        room = OUTPUT_BUDGET_BYTES_S - self.load_bytes_s(skip=msgid)
+        fit_us = math.ceil(wire_bytes(msgid) * 1e6 / room) if room > 0 else math.inf
+        shortest = max(MIN_REQUEST_INTERVAL_US, fit_us)
+        if shortest > 10_000_000:
+            return False, (f"message interval: {msgid} refused, the streams use the output budget "
+                           f"({OUTPUT_BUDGET_BYTES_S:.0f} B/s)")
+        if want >= shortest:
+            return self.set_interval(msgid, interval_us), ""
+        self.set_interval(msgid, shortest)
+        return True, (f"message interval: {msgid} clamped to {shortest} us "
+                      f"(output budget {OUTPUT_BUDGET_BYTES_S:.0f} B/s, at most {1e6 / MIN_REQUEST_INTERVAL_US:.0f} Hz)")
 
     def data_stream_rate(self, group_id: int) -> tuple[int, bool] | None:
         """(fastest rate [Hz], any on) of a REQUEST_DATA_STREAM group; None if not a group here."""

@@ -3,7 +3,8 @@ messages that ask for telemetry.
 
   REQUEST_MESSAGE 512                   p1 message id: AUTOPILOT_VERSION, HOME_POSITION, GPS_GLOBAL_ORIGIN
                                         and every stream
-  SET_MESSAGE_INTERVAL 511              p1 message id, p2 interval [us], -1 disable, 0 default
+  SET_MESSAGE_INTERVAL 511              p1 message id, p2 interval [us], -1 disable, 0 default; clamped
+                                        (said in a STATUSTEXT) to streams.OUTPUT_BUDGET_BYTES_S and 250 Hz
   GET_MESSAGE_INTERVAL 510              -> MESSAGE_INTERVAL
   REQUEST_AUTOPILOT_CAPABILITIES 520    -> AUTOPILOT_VERSION
   GET_HOME_POSITION 410                 -> HOME_POSITION (MAVProxy asks every 2 s until it has one)
@@ -23,7 +24,7 @@ from .commands import Command, Outcome, Peer
 from .mavlink_ids import (MAV_CMD_GET_HOME_POSITION, MAV_CMD_GET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
                           MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL, MAV_RESULT_ACCEPTED,
                           MAV_RESULT_DENIED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_UNSUPPORTED,
-                          UINT16_MAX)
+                          MAV_SEVERITY_WARNING, UINT16_MAX)
 from .vehicle_commands import as_int
 
 #: Commands that only read: always answered afresh (never from the retransmission cache), no STATUSTEXT.
@@ -87,9 +88,10 @@ class Telemetry:
         msgid, interval = as_int(cmd.params[0]), cmd.params[1]
         if msgid is None or not math.isfinite(interval) or (interval < 0 and interval != -1):
             return MAV_RESULT_DENIED, f"message interval: bad parameters {cmd.params[0]}, {interval}", []
-        if not self.table.set_interval(msgid, interval):
-            return MAV_RESULT_UNSUPPORTED, "", []
-        return MAV_RESULT_ACCEPTED, "", []
+        ok, said = self.table.request(msgid, interval)      # held to the output budget (streams.py)
+        if not ok:
+            return (MAV_RESULT_DENIED, said, []) if said else (MAV_RESULT_UNSUPPORTED, "", [])
+        return MAV_RESULT_ACCEPTED, "", (self.link.say(said, MAV_SEVERITY_WARNING) if said else [])
 
     def get_message_interval(self, cmd: Command, now: float, src: Peer) -> Outcome:
         msgid = as_int(cmd.params[0])

@@ -125,3 +125,31 @@ def test_gps_global_origin_on_request_and_ping_answers():
         ("PING", 123456, 7, 255, 190)
     assert send(g.ping_encode(123456, 7, 1, 1)) == []          # an answer to someone's ping: nothing
     assert link.link_stats["unknown"] == 0
+
+
+def test_no_message_interval_request_takes_the_streams_past_the_output_budget():
+    """Trust: SET_MESSAGE_INTERVAL at 1 us for every stream (fails on the old code: 19 streams at one per
+    GCS tick, ~190 kB/s); now each request is clamped to 250 Hz and to what the budget leaves, said in a
+    STATUSTEXT, refused once nothing fits, and the table never exceeds OUTPUT_BUDGET_BYTES_S."""
+    from quav_autopilot.link.streams import (MIN_REQUEST_INTERVAL_US, OUTPUT_BUDGET_BYTES_S, StreamTable,
+                                             wire_bytes)
+
+    table = StreamTable()
+    default = table.load_bytes_s()
+    assert 5000 < default < 8000                                    # the defaults: ~7.1 kB/s
+    results = []
+    for msgid in list(table.groups):
+        ok, said = table.request(msgid, 1)
+        results.append((ok, said))
+        assert table.load_bytes_s() <= OUTPUT_BUDGET_BYTES_S + 1e-6
+        assert table.interval_us(msgid) is None or table.interval_us(msgid) >= MIN_REQUEST_INTERVAL_US
+    assert all(said for _, said in results)                          # every one clamped or refused, and said
+    assert any(not ok for ok, _ in results) and any(ok for ok, _ in results)
+    print(f"\noutput after 1 us for every stream: {table.load_bytes_s():.0f} B/s "
+          f"(budget {OUTPUT_BUDGET_BYTES_S:.0f}, defaults {default:.0f})")
+    t2 = StreamTable()
+    assert t2.request(105, 4000) == (True, "")                      # HIGHRES_IMU at 250 Hz fits the budget
+    assert t2.interval_us(105) == 4000 and wire_bytes(105) == 75
+    assert t2.request(30, -1) == (True, "") and t2.interval_us(30) is None
+    assert t2.request(30, 0) == (True, "") and t2.interval_us(30) == 20000
+    assert t2.request(27, 1000) == (False, "")                      # RAW_IMU: not a stream here

@@ -390,11 +390,12 @@ class ScriptedEndpoint:
     def __init__(self, inbox):
         self.inbox, self.sent = list(inbox), []
 
-    def poll(self):
+    def receive(self, now):
+        from quav_autopilot.gcs_endpoint import Datagram
         out, self.inbox = self.inbox, []
-        return out
+        return [Datagram(("127.0.0.1", 1), out, None)] if out else []
 
-    def send(self, data):
+    def send(self, data, reply_to=None):
         self.sent.append(data)
 
 
@@ -554,3 +555,151 @@ def test_a_stranger_on_the_hil_port_gets_no_sample_and_commands_no_rotor():
     d = runner.stats()["dropped"]
     assert d["foreign_source"] == 1 and runner.hil.counters.applied == runner.hil.counters.replies
     assert not runner.hil.armed and max(runner.plant.rotor_command) == 0.0
+
+
+# ---------------------------------------------------------------------------------------- telemetry routing
+
+class GcsNet:
+    """A GcsLink behind a real GcsEndpoint on loopback, served by the runner's _service_gcs on simulated
+    time (4 ms ticks), and GCS sockets around it that count what reaches them."""
+
+    def __init__(self, remotes=0):
+        import socket
+        import types
+
+        from quav_autopilot.gcs_endpoint import GcsEndpoint
+        from quav_wire.transport import free_port
+
+        self.rig = GcsRig()
+        s = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.rig.sup.observe(s)
+        self.rig.vehicle.publish_state(s)
+        self.state = s
+        self.socks, self.got = {}, {}
+        self.remote_ports = [free_port("udp") for _ in range(remotes)]
+        for p in self.remote_ports:
+            self.sock(f"remote{p}", p)
+        self.ep = GcsEndpoint(0, [("127.0.0.1", p) for p in self.remote_ports], own_sysid=1)
+        self.ap = types.SimpleNamespace(gcs=self.rig.link, loop_error=lambda *a: None)
+        self.now = 0.0
+
+    def sock(self, name, port=0):
+        import socket
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", port))
+        s.setblocking(False)
+        self.socks[name] = s
+        self.got[name] = []
+        return s
+
+    def tell(self, name, msg, sysid=255):
+        g = mavlink.MAVLink(None, sysid, 190)
+        data = msg.pack(g)
+        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
+        return len(data)
+
+    def run(self, seconds):
+        from quav_autopilot.runner import _service_gcs
+        for _ in range(int(round(seconds / 0.004))):
+            self.now += 0.004
+            self.rig.vehicle.publish_state(dataclasses.replace(self.state, t=self.now))
+            _service_gcs(self.ap, self.ep, self.now)
+            self.drain()
+
+    def drain(self):
+        for name, s in self.socks.items():
+            while True:
+                try:
+                    self.got[name].append(s.recv(65536))
+                except BlockingIOError:
+                    break
+
+    def types(self, name):
+        p = mavlink.MAVLink(None)
+        return [m.get_type() for d in self.got[name] for m in p.parse_buffer(d) or []]
+
+    def bytes(self, name):
+        return sum(len(d) for d in self.got[name])
+
+    def close(self):
+        self.ep.close()
+        for s in self.socks.values():
+            s.close()
+
+
+def test_a_stranger_gets_the_answer_it_asked_for_and_nothing_more():
+    """Trust (telemetry only where it should go): a sender that never sent a HEARTBEAT gets the direct
+    answers to its requests, at most 4 bytes per byte it sent, and no stream. Fails on the old code, where
+    one datagram bought its source the whole telemetry stream for good (~16.8 kB in 3 s)."""
+    net = GcsNet(remotes=1)
+    g = mavlink.MAVLink(None, 255, 190)
+    try:
+        net.sock("stranger")
+        net.run(0.1)
+        sent = net.tell("stranger", g.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0))
+        sent += net.tell("stranger", g.ping_encode(1, 7, 0, 0))
+        sent += net.tell("stranger", g.param_request_list_encode(1, 1))
+        net.run(3.0)
+        ratio = net.bytes("stranger") / sent
+        print(f"\nstranger: sent {sent} B, got {net.bytes('stranger')} B back in 3 s of vehicle time "
+              f"(x{ratio:.2f}); the configured remote got {net.bytes(f'remote{net.remote_ports[0]}')} B")
+        kinds = net.types("stranger")
+        assert "COMMAND_ACK" in kinds and "AUTOPILOT_VERSION" in kinds and "PING" in kinds   # its answers
+        assert not {"ATTITUDE", "HEARTBEAT", "LOCAL_POSITION_NED"} & set(kinds)          # no stream
+        assert ratio <= 4.0 and net.ep.stranger_datagrams == 3
+        assert net.ep.stranger_bytes_in == sent and net.ep.stranger_bytes_out == net.bytes("stranger")
+        assert net.types(f"remote{net.remote_ports[0]}").count("ATTITUDE") >= 150             # 50 Hz to the remote
+    finally:
+        net.close()
+
+
+def test_heartbeat_peers_get_telemetry_until_silent_for_5_s_and_at_most_8_at_once():
+    net = GcsNet()
+    g = mavlink.MAVLink(None, 255, 190)
+    hb = g.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4)
+    try:
+        for i in range(9):
+            net.sock(f"gcs{i}")
+            net.tell(f"gcs{i}", hb)
+            net.run(0.004)
+        net.run(1.0)
+        assert net.ep.peers_refused == 1 and len(net.ep.peers) == 8
+        for i in range(8):
+            assert net.types(f"gcs{i}").count("ATTITUDE") >= 45, i
+        assert net.types("gcs8") == []                                  # the ninth: refused, nothing sent
+        t_last = net.now
+        for _ in range(6):                                             # gcs0 keeps its 1 Hz heartbeat
+            net.tell("gcs0", hb)
+            net.run(1.0)
+        for name in net.got:
+            net.got[name] = []
+        net.run(1.0)
+        assert net.now - t_last > 6.0 and net.ep.peers_expired == 7
+        assert net.types("gcs0").count("ATTITUDE") >= 45                 # still a peer
+        assert all(net.types(f"gcs{i}") == [] for i in range(1, 9))     # silent > 5 s: expired
+        net.tell("gcs8", hb)                                            # room again: admitted
+        net.run(0.5)
+        assert net.types("gcs8").count("ATTITUDE") >= 20
+        own = mavlink.MAVLink(None, 1, 1).heartbeat_encode(2, 12, 0, 0, 4)   # our own sysid: an echo
+        net.sock("echo")
+        net.tell("echo", own, sysid=1)
+        net.run(0.5)
+        assert net.types("echo") == []
+    finally:
+        net.close()
+
+
+def test_a_message_interval_beyond_the_budget_is_clamped_and_said():
+    rig = GcsRig()
+    out = rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, 105, 1)            # HIGHRES_IMU at 1 MHz
+    assert [m.result for m in out if m.get_type() == "COMMAND_ACK"] == [0]
+    assert any("clamped to 4000 us" in m.text for m in out if m.get_type() == "STATUSTEXT")
+    (iv,) = [m for m in rig.command(MAV_CMD_GET_MESSAGE_INTERVAL, 105) if m.get_type() == "MESSAGE_INTERVAL"]
+    assert iv.interval_us == 4000
+    rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, 36, -1)                # SERVO_OUTPUT_RAW off
+    for msgid in (30, 32, 31, 33, 24, 241, 74, 147):                  # the others fill the budget
+        rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 4000)
+    out = rig.command(MAV_CMD_SET_MESSAGE_INTERVAL, 36, 4000)          # then one more stream
+    assert [m.result for m in out if m.get_type() == "COMMAND_ACK"] == [2]   # DENIED, and why
+    assert any("output budget" in m.text for m in out if m.get_type() == "STATUSTEXT")
+    assert rig.link.telemetry.table.load_bytes_s() <= 32000
