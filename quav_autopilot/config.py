@@ -25,6 +25,8 @@ SCHEMA = {
         "local_port": Field("int", 18570, lo=0, hi=65535),
         "remotes": Field("strs", ("127.0.0.1:14550", "127.0.0.1:14540"), doc="host:port where telemetry goes"),
         "home_lla": Field("floats", (47.397742, 8.545594, 488.0), length=3, lo=-1e4, hi=1e5),
+        "allowed_sysids": Field("floats", (0.0, 0.0, 0.0, 0.0), length=4, lo=0.0, hi=255.0,
+                                doc="MAV_GCS_ALLOW1..4: the system ids that may command (all 0: any)"),
     },
     "supervisor": {
         "takeoff_alt": Field("float", 2.0, lo=0.1, hi=1000.0),

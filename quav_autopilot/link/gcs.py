@@ -13,7 +13,9 @@ Identity: sysid (default 1), compid 1 (MAV_COMP_ID_AUTOPILOT1), HEARTBEAT type Q
 modes in PX4's custom_mode encoding (`modes.py` says why and gives the table).
 
 Incoming (messages whose target_system is neither ours nor 0, or whose target_component is neither ours
-nor 0, are dropped and counted as `not_for_us`):
+nor 0, are dropped and counted as `not_for_us`; once the allowed-GCS list MAV_GCS_ALLOW1..4 is set, the
+commands, mode changes, mission/fence writes and parameter sets of other system ids are refused and
+counted, `authority.py` says which and how each is answered):
 
 * mission microservice messages -> `MissionServer` (mission_protocol.py; plan replacement becomes the
   load_plan / load_fence order, MISSION_SET_CURRENT set_current);
@@ -38,7 +40,7 @@ final COMMAND_ACK.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -46,11 +48,12 @@ from quav_wire.ints import time_ns
 
 from . import mission_items as mi
 from . import modes
+from .authority import ALLOW_PARAMS, Authority, param_name
 from .commands import Command, CommandServer, Peer
 from .fence_encoding import check_fence
 from .mavlink_ids import *  # noqa: F401,F403  (the MAVLink numbers, re-exported for this module's callers)
 from .mavlink_ids import (DEFAULT_CAPABILITIES, DEFAULT_SENSORS, MAV_CMD_DO_SET_MODE, MAV_COMP_ID_AUTOPILOT1, message_id,
-                          MAV_RESULT_ACCEPTED, MAV_SEVERITY_WARNING, MSG_EXTENDED_SYS_STATE, MSG_HEARTBEAT,
+                          MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_SEVERITY_WARNING, MSG_EXTENDED_SYS_STATE, MSG_HEARTBEAT,
                           MSG_MISSION_CURRENT)
 from .mission_protocol import MissionServer
 from .params import MESSAGE_TYPES as _PARAM_TYPES, ParamTable
@@ -90,11 +93,13 @@ class GcsLink:
     params: the parameter service (object with handle/tick), or a table for `ParamTable` (Mapping, or
     object with `values()`), or None (empty table).
     mission: a MissionServer to use (default: one built here, checking plans with the vehicle's encoding).
+    allowed_gcs: a callable giving MAV_GCS_ALLOW1..4 now (default: the parameter service's values when it
+    has them, else none: any system may command).
     """
 
     def __init__(self, vehicle: Orders, *, sysid: int = 1, compid: int = MAV_COMP_ID_AUTOPILOT1,
                  config: GcsConfig | None = None, params: Any = None,
-                 mission: MissionServer | None = None) -> None:
+                 mission: MissionServer | None = None, allowed_gcs: Callable[[], Sequence[int]] | None = None) -> None:
         self.orders = vehicle
         self.sysid, self.compid = sysid, compid
         self.cfg = config or GcsConfig()
@@ -120,6 +125,7 @@ class GcsLink:
         self.commands = CommandServer(self._mav, {**self.vehicle_commands.handlers(), **self.telemetry.handlers()},
                                       QUERY_COMMANDS, self.say, confirm_window_s=self.cfg.confirm_window_s,
                                       progress_period_s=self.cfg.progress_period_s)
+        self.authority = Authority(allowed_gcs or self._allowed_from_params(), QUERY_COMMANDS)
         self._current_dirty = False        # a MISSION_CURRENT is owed (plan or current item changed)
         self.peers: dict[Peer, tuple[float, int]] = {}   # HEARTBEAT senders -> (last time, MAV_TYPE)
         self._last_seq: dict[Peer, int] = {}
@@ -136,6 +142,12 @@ class GcsLink:
         self.last_error: str | None = None
         self.sent = 0
         self.sent_types: dict[str, int] = {}
+
+    def _allowed_from_params(self) -> Callable[[], Sequence[int]]:
+        store = getattr(self.params, "store", None)
+        if store is None or not all(n in getattr(store, "by_name", {}) for n in ALLOW_PARAMS):
+            return lambda: ()
+        return lambda: [store.values[n] for n in ALLOW_PARAMS]
 
     # ------------------------------------------------------------------ facts the services read
 
@@ -208,6 +220,7 @@ class GcsLink:
             "sent": self.sent,
             "sent_types": dict(self.sent_types),
             "peers": {f"{s}/{c}": t for (s, c), (t, _) in self.peers.items()},
+            "refused_not_allowed": dict(self.authority.refused),
         }
 
     # ------------------------------------------------------------------ input
@@ -234,6 +247,9 @@ class GcsLink:
             return []
         self._now = now
         self._refresh()
+        why = self.authority.refuses(name, msg, src[0])
+        if why is not None:
+            return self._sending(self._refuse(name, msg, src, why))
         try:
             out = self._dispatch(name, msg, now, src)
         except Exception as exc:   # untrusted input must never take the vehicle down
@@ -271,6 +287,36 @@ class GcsLink:
         self.unknown += 1
         self.unknown_types[name] = self.unknown_types.get(name, 0) + 1
         return []
+
+    def _refuse(self, name: str, msg, src: Peer, why: str) -> list:
+        """A guarded message the sender may not send (authority.py): counted, answered as its protocol
+        answers a refusal; the reason said once per system id."""
+        out: list = []
+        if name in ("COMMAND_LONG", "COMMAND_INT"):
+            self.commands.count(MAV_RESULT_DENIED)
+            out.append(self.commands.ack(msg.command, MAV_RESULT_DENIED, src))
+        elif name == "SET_MODE":
+            self.commands.count(MAV_RESULT_DENIED)
+            out.append(self.commands.ack(MAV_CMD_DO_SET_MODE, MAV_RESULT_DENIED, src))
+        elif name == "PARAM_SET":
+            index = self._param_index(msg.param_id)
+            if index is not None:
+                out.append(self.params.value_message(index))
+        elif name != "MISSION_SET_CURRENT":
+            out.append(self._mav.mission_ack_encode(src[0], src[1], mi.MAV_MISSION_DENIED,
+                                                    getattr(msg, "mission_type", 0)))
+        first = self.authority.count(name, src[0])
+        allowed = self.authority.allowed
+        if first or not allowed or src[0] in allowed:      # a stranger's flood is said once; a lock-out each time
+            out.extend(self.say(why, MAV_SEVERITY_WARNING))
+        return out
+
+    def _param_index(self, raw) -> int | None:
+        store = getattr(self.params, "store", None)
+        name = param_name(raw)
+        if store is None or not hasattr(self.params, "value_message") or name not in store.by_name:
+            return None
+        return store.index(name)
 
     def _on_set_mode(self, msg, now: float, src: Peer) -> list:
         main, sub = modes.unpack(msg.custom_mode)
