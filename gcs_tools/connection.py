@@ -3,7 +3,9 @@
 The vehicle sends telemetry to our UDP port (like QGroundControl's 14550); we learn its address from
 its first datagram and answer there, with a GCS HEARTBEAT (MAV_TYPE_GCS) at once and then every second
 of vehicle time, as QGC and MAVProxy do (the vehicle streams only to configured remotes and to senders
-of a HEARTBEAT, quav_autopilot/gcs_endpoint.py). Every wait is bounded in the vehicle's time (time_boot_ms of its
+of a HEARTBEAT, quav_autopilot/gcs_endpoint.py; its GCS link-loss failsafe watches these heartbeats).
+``heartbeat_period_s=None`` sends none: a watcher such as quav-sitl's flight monitor is not a ground
+station whose silence should count as a lost link. Every wait is bounded in the vehicle's time (time_boot_ms of its
 messages: simulated time in lockstep), so a test or a script behaves the same at any speed factor; a
 wall-clock cap only guards against a vehicle that has stopped talking altogether.
 """
@@ -45,7 +47,7 @@ class CommandFailed(RuntimeError):
 class VehicleConnection:
     def __init__(self, listen: tuple[str, int] = ("127.0.0.1", 14550), target_system: int = 1,
                  target_component: int = 1, sysid: int = GCS_SYSID, compid: int = GCS_COMPID,
-                 silence_cap_s: float = 30.0):
+                 silence_cap_s: float = 30.0, heartbeat_period_s: float | None = 1.0):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(listen)
         self.sock.settimeout(0.05)
@@ -64,6 +66,7 @@ class VehicleConnection:
         self.debug: dict[str, tuple[float, float, float]] = {}   # DEBUG_VECT by name (POS_ERR, F_HAT, ...)
         self._listeners: list[Callable] = []
         self._last_rx = time.monotonic()
+        self.heartbeat_period_s = heartbeat_period_s   # None: send none (a watcher, not a ground station)
         self._next_heartbeat: float | None = None   # vehicle time of our next HEARTBEAT (None: none sent)
         self.check: Callable[[], str | None] | None = None   # returns a reason to give up (e.g. a dead process)
 
@@ -104,7 +107,8 @@ class VehicleConnection:
                     self.vehicle_addr = addr
                 self._take(m)
                 out.append(m)
-        if self.vehicle_addr is not None and (self._next_heartbeat is None or self.vehicle_time >= self._next_heartbeat):
+        if self.vehicle_addr is not None and self.heartbeat_period_s is not None and (
+                self._next_heartbeat is None or self.vehicle_time >= self._next_heartbeat):
             self._heartbeat()
         if self.check is not None:
             reason = self.check()
@@ -173,7 +177,7 @@ class VehicleConnection:
 
     def _heartbeat(self) -> None:
         """Our presence (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID), 1 Hz on the vehicle's clock."""
-        self._next_heartbeat = self.vehicle_time + 1.0
+        self._next_heartbeat = self.vehicle_time + self.heartbeat_period_s
         try:
             self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                 mavlink.MAV_STATE_ACTIVE))

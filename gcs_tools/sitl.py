@@ -187,7 +187,9 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     silent: str | None = None        # why the vehicle or a process went quiet, if it did
     error: str | None = None
     try:
-        with VehicleConnection(("127.0.0.1", ports.gcs_listen), target_system=o.instance + 1) as v:
+        # a watcher: no GCS HEARTBEAT of its own (the link-loss failsafe must not count on it)
+        with VehicleConnection(("127.0.0.1", ports.gcs_listen), target_system=o.instance + 1,
+                               heartbeat_period_s=None) as v:
             v.check = lambda: next((f"the {p.name} exited early with status {p.proc.returncode} "
                                     f"(see {p.log_path})" for p in (plant, ap) if not p.alive()), None)
             if not v.wait_heartbeat(30.0):
