@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from enum import Enum
 
-from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
+from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_GPS, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
 from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
@@ -29,6 +29,7 @@ from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
+from .runtime.failsafe import FailsafeConfig, Failsafes, imu_sample
 from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
@@ -50,6 +51,9 @@ class Autopilot:
         self.controller = FlightController(ctrl_cfg)
         sup = self._take_supervisor_section(cfg)
         self.supervisor = Supervisor(SupervisorConfig(**sup), self._build_mission)
+        # lost state, GCS link and GPS (runtime/failsafe.py): checked when due, flown while the state is gone
+        self.failsafe = Failsafes(FailsafeConfig(**(cfg.failsafe or {})), self.supervisor, ctrl_cfg.g)
+        self.failsafe.on_takeover = self._failsafe_takeover
         self.params = ParamStore({"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
                                  {"controller": self._controller_config, "autopilot": self._autopilot_config})
         self.param_service = ParamService(self.params, armed=self._armed, on_change=self._param_changed,
@@ -106,6 +110,7 @@ class Autopilot:
                                log_events=log is not None)
         self.vehicle.publish_imu_offsets(self.imu_offsets)
         self.vehicle.publish_battery(BatteryReading.of(self.battery))
+        self.vehicle.attach_failsafe(self.failsafe, self._state_fresh)
         self._aux_due = 0.0
 
     # ------------------------------------------------------------------ what the services are given
@@ -134,6 +139,14 @@ class Autopilot:
     def _attitude(self):
         return self.state.q if self.state is not None else None
 
+    def _failsafe_takeover(self) -> None:
+        """A GCS took the vehicle back from the state-loss descent: the cascade starts afresh."""
+        self.running_control = False
+
+    def _state_fresh(self, now: float) -> bool:
+        s = self.state
+        return s is not None and now - s.t <= self.supervisor.cfg.state_timeout_s
+
     def _set_params_persisted(self, values: dict, now: float) -> str | None:
         return self.param_service.set_local(values, now, persist=True)
 
@@ -153,6 +166,7 @@ class Autopilot:
         (`_inertial_step`); everything else is the same for every source."""
         sample_us = None
         state_rec = None
+        gps = None
         sysid = self.cfg.sysid
         gt_source = self.cfg.state_source != "odometry"
         for frame in self.parser.feed(data):
@@ -170,8 +184,12 @@ class Autopilot:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
+            elif mid == MSG_ID_HIL_GPS:
+                gps = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
+        if gps is not None:                   # 10 Hz: GPS loss is announced (no state source uses it)
+            self.failsafe.gps_fix(self.clock.now if now_us is None else now_us * 1e-6, gps.fix_type >= 3)
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -266,15 +284,27 @@ class Autopilot:
     def _control(self, t: float) -> None:
         s = self.state
         sup = self.supervisor
+        fs = self.failsafe
         fresh = s is not None and t - s.t <= sup.cfg.state_timeout_s
-        if s is not None:
-            sup.observe(s)
+        if t >= fs.due:
+            fs.tick(t, s if fresh else None)
+        if fs.descending:
+            # the state-loss descent flies until touchdown or a GCS mode change, state or no state
+            if fresh:
+                fs.state_fresh(t)
+            else:
+                self.stale_samples += 1
+            self._failsafe_step(t, s)
+            return
         if not fresh:
-            # no current estimate: keep the last command (a failsafe decides what happens next)
+            # no current estimate for FS_STATE_TO: the state-loss failsafe (descend or terminate)
             self.stale_samples += 1
             if not sup.armed:
                 self.commands = (0.0, 0.0, 0.0, 0.0)
+            else:
+                self._failsafe_step(t, s)
             return
+        sup.observe(s)
         ref = sup.reference(t, s)
         if ref is None:
             if self.stats is not None:      # the mission ended in a landing (disarmed): summary now
@@ -290,7 +320,10 @@ class Autopilot:
             # again and turns into a torque spike (a 40 ms plant stall threw the vehicle 0.5 rad)
             self.held_commands += 1
             self.holds.held(t - self._ctrl_state_t)
+            fs.state_missing(t, s, imu_sample(self._last_imu, self.imu_offsets))
             return
+        if fs.blind is not None:
+            fs.state_fresh(t)
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
@@ -303,6 +336,14 @@ class Autopilot:
             return
         self.ref = ref
         self._track(t, sup)
+
+    def _failsafe_step(self, t: float, s) -> None:
+        """One period of the state-loss failsafe: its rotor commands, or zero once it disarmed."""
+        u = self.failsafe.state_lost(t, s, imu_sample(self._last_imu, self.imu_offsets),
+                                     self.supervisor.cfg.state_timeout_s, self.controller)
+        self.commands = u if u is not None and self.supervisor.armed else (0.0, 0.0, 0.0, 0.0)
+        self.running_control = False
+        self.ref = None
 
     def _track(self, t: float, sup: Supervisor) -> None:
         """Tracking statistics over each mission flown (the run summary)."""
@@ -413,7 +454,9 @@ class Autopilot:
             sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
-            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu,
+                               failsafe=new_cfg.failsafe)
+            self.failsafe.configure(FailsafeConfig(**new_cfg.failsafe))
             self.calibration.config = new_cfg.imu
             self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
             self.vehicle.publish_imu_offsets(self.imu_offsets)

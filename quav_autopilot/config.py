@@ -39,6 +39,12 @@ SCHEMA = {
         "fence_max_hor": Field("float", 0.0, lo=0.0, hi=100000.0, doc="m from home, 0 = off"),
         "fence_max_ver": Field("float", 0.0, lo=0.0, hi=100000.0, doc="m above home, 0 = off"),
     },
+    "failsafe": {
+        "state_action": Field("int", 0, lo=0, hi=1, doc="FS_STATE_ACT: 0 descend, 1 terminate"),
+        "dl_loss_t": Field("float", 10.0, lo=0.1, hi=300.0, doc="COM_DL_LOSS_T: s without a GCS heartbeat"),
+        "dll_action": Field("int", 0, lo=0, hi=5, doc="NAV_DLL_ACT: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate"),
+        "gps_timeout_s": Field("float", 1.0, lo=0.05, hi=60.0, doc="s without a 3D fix: GPS lost"),
+    },
     "imu": {
         "gyro_offset": Field("floats", (0.0, 0.0, 0.0), length=3, lo=-1.0, hi=1.0, doc="rad/s FRD"),
         "accel_offset": Field("floats", (0.0, 0.0, 0.0), length=3, lo=-3.0, hi=3.0, doc="m/s^2 FRD"),
@@ -70,6 +76,7 @@ class AutopilotConfig:
     instance: int
     imu: Mapping[str, Any]
     raw: Mapping[str, Any]
+    failsafe: Mapping[str, Any] | None = None
 
 
 def _remotes(value: Any, source: str) -> tuple[tuple[str, int], ...]:
@@ -88,6 +95,8 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
     if overrides:
         raw = apply_overrides(raw, overrides)
     c = parse(raw, SCHEMA, source)
+    if c["failsafe"]["dll_action"] == 4:
+        raise ConfigError(source, "failsafe.dll_action", "4 is not a NAV_DLL_ACT value (0, 1, 2, 3 or 5)")
     remotes = _remotes(c["gcs"]["remotes"], source)
     if not 0 <= instance <= 200:
         raise ConfigError(source, "instance", f"must be 0..200, got {instance}")
@@ -106,5 +115,5 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         silence_timeout_s=c["hil"]["silence_timeout_s"], position_smoothing=c["hil"]["position_smoothing"],
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
         gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
-        log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw,
+        log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw, failsafe=c["failsafe"],
     )

@@ -13,7 +13,7 @@ from collections import deque
 
 from .guidance.geofence import Geofence
 from .link.fence_encoding import fence_from_items
-from .link.mavlink_ids import MAV_RESULT_UNSUPPORTED, MAV_SEVERITY_WARNING
+from .link.mavlink_ids import MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, MAV_SEVERITY_WARNING
 from .link.snapshot import (DEFAULT_HOME_LLA, BatteryReading, ControlOutputs, Home, ImuOffsets, Snapshot)
 from .runtime.supervisor import Event, Supervisor
 
@@ -38,6 +38,8 @@ class Vehicle:
         self._home = Home(self.home_lla, supervisor.cfg.home)
         self._gcs_events: deque[Event] = deque(maxlen=GCS_EVENT_BACKLOG)
         self._log_events: list[Event] | None = [] if log_events else None
+        self.failsafe = None            # runtime.failsafe.Failsafes: told of GCS heartbeats and mode changes
+        self._state_fresh = None
 
     # ------------------------------------------------------------------ publishing (the autopilot)
 
@@ -59,6 +61,16 @@ class Vehicle:
 
     def publish_home(self, lla) -> None:
         self.home_lla = tuple(lla)
+
+    def attach_failsafe(self, failsafe, state_fresh) -> None:
+        """Tell `failsafe` (runtime.failsafe.Failsafes) of GCS heartbeats and let it judge GCS mode
+        changes; state_fresh(now) says whether the state estimate is current."""
+        self.failsafe, self._state_fresh = failsafe, state_fresh
+
+    def _takeover(self, now: float) -> str | None:
+        """A GCS asks for a mode: why not (a failsafe refuses it), or None (it ends the failsafe)."""
+        fs = self.failsafe
+        return None if fs is None else fs.takeover(now, self._state_fresh(now))
 
     def attach_calibration(self, service) -> None:
         """Serve PREFLIGHT_CALIBRATION with `service` (runtime.calibration.CalibrationService)."""
@@ -106,19 +118,24 @@ class Vehicle:
         return self.sup.disarm(now, force=force)
 
     def takeoff(self, now: float, alt: float | None) -> tuple[int, str]:
-        return self.sup.takeoff(now, self.state, alt)
+        why = self._takeover(now)
+        return (MAV_RESULT_DENIED, why) if why else self.sup.takeoff(now, self.state, alt)
 
     def hold(self, now: float) -> tuple[int, str]:
-        return self.sup.hold(now, self.state)
+        why = self._takeover(now)
+        return (MAV_RESULT_DENIED, why) if why else self.sup.hold(now, self.state)
 
     def start_mission(self, now: float, first: int | None) -> tuple[int, str]:
-        return self.sup.start_mission(now, self.state, first)
+        why = self._takeover(now)
+        return (MAV_RESULT_DENIED, why) if why else self.sup.start_mission(now, self.state, first)
 
     def land(self, now: float) -> tuple[int, str]:
-        return self.sup.land(now, self.state)
+        why = self._takeover(now)
+        return (MAV_RESULT_DENIED, why) if why else self.sup.land(now, self.state)
 
     def rtl(self, now: float) -> tuple[int, str]:
-        return self.sup.rtl(now, self.state)
+        why = self._takeover(now)
+        return (MAV_RESULT_DENIED, why) if why else self.sup.rtl(now, self.state)
 
     def set_current(self, seq: int, now: float | None) -> bool:
         return self.sup.set_current(seq, now, self.state)
@@ -132,6 +149,11 @@ class Vehicle:
         except ValueError as exc:       # checked at upload; a fence we cannot read keeps none
             self.sup.set_fence(Geofence())
             self.sup.text(f"fence not used: {exc}", MAV_SEVERITY_WARNING)
+
+    def gcs_heartbeat(self, now: float) -> None:
+        """A ground station (MAV_TYPE_GCS) sent a HEARTBEAT: the link-loss failsafe's clock."""
+        if self.failsafe is not None:
+            self.failsafe.gcs_heartbeat(now)
 
     def say(self, text: str, severity: int) -> None:
         self.sup.text(text, severity)

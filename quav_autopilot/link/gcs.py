@@ -49,7 +49,8 @@ from . import modes
 from .commands import Command, CommandServer, Peer
 from .fence_encoding import check_fence
 from .mavlink_ids import *  # noqa: F401,F403  (the MAVLink numbers, re-exported for this module's callers)
-from .mavlink_ids import (DEFAULT_CAPABILITIES, DEFAULT_SENSORS, MAV_CMD_DO_SET_MODE, MAV_COMP_ID_AUTOPILOT1, message_id,
+from .mavlink_ids import (DEFAULT_CAPABILITIES, DEFAULT_SENSORS, MAV_CMD_DO_SET_MODE, MAV_COMP_ID_AUTOPILOT1, MAV_TYPE_GCS,
+                          message_id,
                           MAV_RESULT_ACCEPTED, MAV_SEVERITY_WARNING, MSG_EXTENDED_SYS_STATE, MSG_HEARTBEAT,
                           MSG_MISSION_CURRENT)
 from .mission_protocol import MissionServer
@@ -265,6 +266,8 @@ class GcsLink:
             self.silent += 1
             if name == "HEARTBEAT":
                 self.peers[src] = (now, msg.type)
+                if msg.type == MAV_TYPE_GCS:
+                    self.orders.gcs_heartbeat(now)
             elif name == "TIMESYNC" and msg.tc1 == 0:   # a request: answer with our time [ns]
                 return [self._mav.timesync_encode(time_ns(now), msg.ts1)]
             return []

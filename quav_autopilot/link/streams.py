@@ -126,8 +126,12 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
 def sys_status(mav, now: float, snap: Snapshot, link):
     present = enabled = link.cfg.sensors
     health = present & ~ESTIMATE_BITS
+    alive, lost = snap.status.sensors     # what the failsafes know (runtime/failsafe.py)
     if fresh(snap, now):
         health |= present & ESTIMATE_BITS
+    elif alive:
+        health |= present & alive         # a state-loss descent: the IMU and barometer still work
+    health &= ~lost
     # the geofence: present with one to keep to, enabled when a breach does something, healthy unless
     # breached (healthy too when absent: MAVProxy reports any unhealthy bit as "fence breach")
     st = snap.status

@@ -99,11 +99,12 @@ class SupervisorStatus(NamedTuple):
     fence_breach: str | None
     state_timeout_s: float
     home: tuple[float, float, float]
+    sensors: tuple[int, int] = (0, 0)    # SYS_STATUS bits the failsafes know (alive, lost): runtime/failsafe.py
 
 
 @dataclass
 class Event:
-    kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence"
+    kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence", "failsafe"
     value: object = None
     severity: int = 6  # MAV_SEVERITY for texts (6 info, 4 warning, 3 error)
 
@@ -141,6 +142,7 @@ class Supervisor:
         self.fence = Geofence()                 # the uploaded FENCE plan's zones (none: limits only)
         self.fence_breach: str | None = None    # what the vehicle breaks now (None: inside, or no fence)
         self._fence_due = -math.inf
+        self.sensors = (0, 0)                   # (alive, lost) SYS_STATUS sensor bits (runtime/failsafe.py)
 
     # ------------------------------------------------------------------ state input
 
@@ -248,8 +250,7 @@ class Supervisor:
         elif action == 5 and self.mode != Mode.LAND:
             self.land(s.t, s)
         elif action == 4:
-            self.disarm(s.t, force=True)
-            self.text("geofence: flight termination, motors off", 2)
+            self.terminate(s.t, "geofence")
 
     def _landing(self) -> bool:
         return self.mode == Mode.LAND or (self.mode in (Mode.MISSION, Mode.RTL) and self._plan_lands
@@ -288,7 +289,7 @@ class Supervisor:
         cfg = self.cfg
         return SupervisorStatus(self.mode, self.armed, self.landed, self.current_seq, self.mission_phase,
                                 self.flying_replaced_plan, self.fence_active, cfg.fence_action,
-                                self.fence_breach, cfg.state_timeout_s, cfg.home)
+                                self.fence_breach, cfg.state_timeout_s, cfg.home, self.sensors)
 
     @property
     def flying_replaced_plan(self) -> int | None:
@@ -354,6 +355,24 @@ class Supervisor:
         self.events.append(Event("armed", False))
         self.text("disarmed")
         return Result.ACCEPTED, "disarmed"
+
+    def terminate(self, t: float, why: str) -> None:
+        """Flight termination: motors off at once, in the air too (PX4's; the failsafes and GF_ACTION 4)."""
+        self.disarm(t, force=True)
+        self.text(f"{why}: flight termination, motors off", 2)
+
+    def failsafe_descent(self, t: float) -> None:
+        """The state-loss failsafe flies a descent itself (runtime/failsafe.py): LAND, no plan, LANDING."""
+        self._plan = None
+        self._last_ref = None
+        self._set_mode(Mode.LAND)
+        self.set_landed(Landed.LANDING)
+
+    def set_landed(self, new: Landed) -> None:
+        """The landed state, from a failsafe that judges it without a state estimate."""
+        if new != self.landed:
+            self.landed = new
+            self.events.append(Event("landed", int(new)))
 
     def takeoff(self, t: float, s: VehicleState, alt: float | None = None) -> tuple[Result, str]:
         if not self.armed:

@@ -1,0 +1,344 @@
+"""Failsafes for a lost state estimate, a lost ground station and a lost GPS: when each trips, what the
+vehicle does, and what it tells (a sans-IO state machine beside the Supervisor; no clock of its own).
+
+State estimate (FS_STATE_TO, FS_STATE_ACT). While the state source (`hil.state_source`) is silent for
+longer than FS_STATE_TO in flight:
+  0 descend (default): a level descent at SUP_DESC_SPD on what is left: attitude from the IMU
+    (estimation/imu_only.py AttitudeFilter), down speed from the barometer blended with the
+    accelerometer (BaroVertical), thrust from the wrench estimator's last mass estimate
+    (control/level_descent.py). The mode is LAND (AUTO.LAND: PX4 reports its Descend this way), the
+    landed state LANDING; touchdown (the filtered down speed under `land_speed_max` for `land_detect_s`,
+    after the descent was seen) disarms. PX4's analogue: the Descend failsafe (no position estimate).
+  1 terminate: motors off (PX4's flight termination).
+  Where nothing is left (no IMU sample either for FS_STATE_TO) the answer is termination whatever
+  FS_STATE_ACT says; an IMU lost during the descent terminates it too. Tracking starts at the first
+  control period without a new state (from the last good state), so the descent begins from an attitude
+  already propagated over the timeout. As on PX4, the action goes on when the state comes back (said in
+  a STATUSTEXT) until a ground station changes the mode, which is refused while the state is still gone.
+  On the ground (armed, idle) a lost state disarms.
+
+Ground station link (COM_DL_LOSS_T, NAV_DLL_ACT, PX4's names, values and default: 0 disabled, 1 hold,
+2 RTL, 3 land, 5 terminate). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
+none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss. When the
+link returns the action goes on until a GCS changes the mode (PX4's behaviour).
+
+GPS. No state source uses HIL_GPS (odometry is ODOMETRY, ground truth HIL_STATE_QUATERNION, the
+IMU-aided one HIL_STATE_QUATERNION + HIL_SENSOR), so a GPS loss changes nothing in flight: it is detected
+(no HIL_GPS with a 3D fix for `gps_timeout_s`, after one was seen), announced and shown as the SYS_STATUS
+GPS bit.
+
+Every entry and exit is a STATUSTEXT (CRITICAL for an action, WARNING for an announcement, INFO for a
+recovery), a "failsafe" supervisor event (logged in /autopilot/events with the times it was judged on),
+and shows in the mode, the landed state and SYS_STATUS health (`Supervisor.sensors`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..control.level_descent import LevelDescent
+from ..estimation.imu_only import AttitudeFilter, BaroVertical
+from ..link.mavlink_ids import (ESTIMATE_BITS, SENSOR_3D_ACCEL, SENSOR_3D_GYRO, SENSOR_3D_MAG,
+                                SENSOR_ABSOLUTE_PRESSURE, SENSOR_AHRS, SENSOR_GPS, SENSOR_PREARM_CHECK)
+from .supervisor import Event, Landed, Mode, Supervisor
+
+CRITICAL, WARNING, INFO = 2, 4, 6                   # MAV_SEVERITY
+STATE_ACTIONS = {0: "descend", 1: "terminate"}      # FS_STATE_ACT
+DLL_ACTIONS = {0: None, 1: "hold", 2: "rtl", 3: "land", 5: "terminate"}   # NAV_DLL_ACT (PX4's values)
+ACCEL_BITS, GYRO_BITS, PRESSURE_ALT_BIT = 0x007, 0x038, 0x800    # HIL_SENSOR.fields_updated
+IMU_ALIVE = SENSOR_3D_GYRO | SENSOR_3D_ACCEL | SENSOR_3D_MAG | SENSOR_AHRS
+#: descent seen once the down speed reached this fraction of the rate (touchdown detection from then on)
+DESCENT_SEEN = 0.5
+DESCENT_SEEN_S = 3.0     # ... or after this long in the descent, whatever the speed
+
+
+@dataclass
+class FailsafeConfig:
+    state_action: int = 0       # FS_STATE_ACT: 0 descend, 1 terminate
+    dl_loss_t: float = 10.0     # COM_DL_LOSS_T [s]
+    dll_action: int = 0         # NAV_DLL_ACT: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate
+    gps_timeout_s: float = 1.0  # s without a 3D fix before the GPS counts as lost
+
+
+class Presence:
+    """Something heard from time to time: lost when silent for more than `timeout` after it was heard."""
+
+    __slots__ = ("timeout", "last", "lost")
+
+    def __init__(self, timeout: float):
+        self.timeout, self.last, self.lost = timeout, None, False
+
+    @property
+    def due(self) -> float:
+        """When it will count as lost if nothing more is heard (inf: not armed yet, or lost already)."""
+        return math.inf if self.last is None or self.lost else self.last + self.timeout
+
+    def heard(self, t: float) -> bool:
+        """Heard at t; True when this ends a loss."""
+        self.last = t
+        was, self.lost = self.lost, False
+        return was
+
+    def check(self, t: float) -> bool:
+        """True once, when it becomes lost at t."""
+        if self.lost or self.last is None or t - self.last <= self.timeout:
+            return False
+        self.lost = True
+        return True
+
+
+def imu_sample(hs, offsets):
+    """(specific force | None, body rates | None, pressure altitude | None) of a HIL_SENSOR record, the
+    calibration offsets applied; None for each group the sample does not carry as new."""
+    if hs is None:
+        return None, None, None
+    fu = hs.fields_updated
+    (ax, ay, az), (gx, gy, gz) = offsets.accel, offsets.gyro
+    f = (hs.xacc - ax, hs.yacc - ay, hs.zacc - az) if fu & ACCEL_BITS == ACCEL_BITS else None
+    w = (hs.xgyro - gx, hs.ygyro - gy, hs.zgyro - gz) if fu & GYRO_BITS == GYRO_BITS else None
+    b = hs.pressure_alt if fu & PRESSURE_ALT_BIT else None
+    if f is not None and not math.isfinite(f[0] + f[1] + f[2]):
+        f = None
+    if w is not None and not math.isfinite(w[0] + w[1] + w[2]):
+        w = None
+    return f, w, b
+
+
+class BlindFlight:
+    """IMU and barometer tracking from the last good state `s`, and the level descent on them."""
+
+    def __init__(self, s, t: float, g: float):
+        self.att = AttitudeFilter(s.q, s.t, g=g)
+        self.vert = BaroVertical(s.p[2], s.v[2], None, s.t, g=g)
+        self.since = s.t                    # the last good state
+        self.imu_t = self.baro_t = -math.inf
+        self.gyro = s.omega
+        self.descent: LevelDescent | None = None
+        self.descent_t0 = t
+        self.seen = False
+        self.rest_since: float | None = None
+        self.state_back = False
+
+    def track(self, t: float, f, w, baro) -> None:
+        if f is not None and w is not None:
+            self.imu_t = t
+        if w is not None:
+            self.gyro = w
+        if baro is not None:
+            self.baro_t = t
+        q = self.att.update(t, self.gyro, f)
+        self.vert.update(t, q, f, baro)
+
+    def imu_lost(self, t: float, timeout: float) -> bool:
+        return t - self.imu_t > timeout
+
+    def touched_down(self, t: float, rate: float, speed_max: float, rest_s: float) -> bool:
+        vz = self.vert.vz
+        if not self.seen:
+            self.seen = vz >= DESCENT_SEEN * rate or t - self.descent_t0 >= DESCENT_SEEN_S
+            return False
+        if abs(vz) < speed_max:
+            if self.rest_since is None:
+                self.rest_since = t
+            return t - self.rest_since >= rest_s
+        self.rest_since = None
+        return False
+
+
+class Failsafes:
+    """See the module doc. sup: the Supervisor acted through; g [m/s^2]."""
+
+    def __init__(self, cfg: FailsafeConfig, sup: Supervisor, g: float = 9.81):
+        self.cfg, self.sup, self.g = cfg, sup, g
+        self.gcs = Presence(cfg.dl_loss_t)
+        self.gps = Presence(cfg.gps_timeout_s)
+        self.blind: BlindFlight | None = None     # tracking since the state stopped (None: it is fresh)
+        self.descending = False                   # the state-loss descent flies the vehicle
+        self.active: str | None = None            # the failsafe whose action is in force
+        self.due = math.inf                       # tick() is owed from this time on
+        self.on_takeover = None                   # called when a GCS takes the vehicle back from the descent
+
+    # ------------------------------------------------------------------ configuration
+
+    def configure(self, cfg: FailsafeConfig) -> None:
+        self.cfg = cfg
+        self.gcs.timeout, self.gps.timeout = cfg.dl_loss_t, cfg.gps_timeout_s
+        self._due()
+
+    def _due(self) -> None:
+        self.due = min(self.gcs.due, self.gps.due)
+
+    # ------------------------------------------------------------------ what is heard
+
+    def gcs_heartbeat(self, t: float) -> None:
+        if self.gcs.heard(t):
+            self._say("gcs_link_loss", "exit", t, "GCS link regained"
+                      + (": the failsafe goes on until a GCS changes the mode" if self.active == "gcs_link_loss"
+                         else ""), INFO)
+        self._due()
+
+    def gps_fix(self, t: float, ok: bool) -> None:
+        if ok:
+            if self.gps.heard(t):
+                self._say("gps_loss", "exit", t, "GPS regained", INFO)
+                self._health()
+            self._due()
+
+    def tick(self, t: float, s) -> None:
+        """Judge the link and GPS deadlines (the owner calls it once t >= due); s: the state, if fresh."""
+        if self.gcs.check(t):
+            self._link_lost(t, s)
+        if self.gps.check(t):
+            self._say("gps_loss", "entry", t, f"GPS lost (no 3D fix for {self.cfg.gps_timeout_s:g} s): "
+                      "not used by the state source, flight goes on", WARNING, since=self.gps.last)
+            self._health()
+        self._due()
+
+    def _link_lost(self, t: float, s) -> None:
+        action = DLL_ACTIONS.get(self.cfg.dll_action)
+        sup = self.sup
+        flying = sup.armed and sup.landed not in (Landed.ON_GROUND, Landed.UNDEFINED)
+        if action is None or not flying or self.descending or s is None:
+            self._say("gcs_link_loss", "entry", t, "GCS link lost" + ("" if action is None else
+                      f" (no action {'on the ground' if not flying else 'now'})"), WARNING,
+                      since=self.gcs.last, action=None)
+            return
+        self.active = "gcs_link_loss"
+        self._say("gcs_link_loss", "entry", t, f"GCS link lost: failsafe {action.upper()}", CRITICAL,
+                  since=self.gcs.last, action=action)
+        if action == "terminate":
+            self._terminate(t, "GCS link lost")
+        elif action == "hold" and sup.mode != Mode.HOLD:
+            sup.hold(t, s)
+        elif action == "rtl" and sup.mode != Mode.RTL:
+            sup.rtl(t, s)
+        elif action == "land" and sup.mode != Mode.LAND:
+            sup.land(t, s)
+
+    # ------------------------------------------------------------------ the state estimate
+
+    def state_missing(self, t: float, s, sample) -> None:
+        """A control period without a new state (s: the last good one): track the IMU from it."""
+        if self.blind is None:
+            self.blind = BlindFlight(s, t, self.g)
+        self.blind.track(t, *sample)
+
+    def state_fresh(self, t: float) -> None:
+        """A new state arrived: tracking ends, unless the descent flies (it goes on: said once)."""
+        b = self.blind
+        if b is None:
+            return
+        if not self.descending:
+            self.blind = None
+        elif not b.state_back:
+            b.state_back = True
+            self._say("state_loss", "state_back", t, "state estimate back: the descent goes on until a GCS "
+                      "changes the mode", INFO)
+
+    def state_lost(self, t: float, s, sample, timeout: float, controller) -> tuple | None:
+        """Armed and the state older than FS_STATE_TO (s: the last good one, or None): the rotor
+        commands of this period, or None (disarmed: the owner commands zero)."""
+        if self.blind is None:
+            if s is None:
+                self._terminate(t, "no state estimate")
+                return None
+            self.blind = BlindFlight(s, t, self.g)
+        b = self.blind
+        b.track(t, *sample)
+        if not self.descending:
+            return self._enter_state_loss(t, b, timeout, controller)
+        return self._descend(t, b, timeout, controller)
+
+    def _enter_state_loss(self, t: float, b: BlindFlight, timeout: float, controller):
+        sup = self.sup
+        self.active = "state_loss"
+        if sup.landed in (Landed.ON_GROUND, Landed.UNDEFINED):
+            self._say("state_loss", "entry", t, "state estimate lost on the ground: disarming", CRITICAL,
+                      since=b.since, action="disarm")
+            sup.disarm(t, force=True)
+            return None
+        imu = not b.imu_lost(t, timeout)
+        action = STATE_ACTIONS.get(self.cfg.state_action, "descend") if imu else "terminate"
+        why = f"state estimate lost for {t - b.since:.3f} s" + ("" if imu else ", no IMU either")
+        self._say("state_loss", "entry", t, f"{why}: failsafe {action.upper()}", CRITICAL, since=b.since,
+                  action=action)
+        if action == "terminate":
+            self._terminate(t, "state estimate lost")
+            return None
+        cfg = controller.cfg
+        w, x, y, z = b.att.q
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        b.descent = LevelDescent(cfg.inertia, controller.estimator.mass_hat, self.g, yaw, sup.cfg.descent_speed)
+        b.descent_t0 = t
+        self.descending = True
+        sup.failsafe_descent(t)
+        self._health()
+        return self._descend(t, b, timeout, controller)
+
+    def _descend(self, t: float, b: BlindFlight, timeout: float, controller):
+        sup = self.sup
+        if b.imu_lost(t, timeout):
+            self._say("state_loss", "imu_lost", t, "IMU lost in the descent: failsafe TERMINATE", CRITICAL,
+                      since=b.imu_t, action="terminate")
+            self._terminate(t, "IMU lost")
+            return None
+        c = sup.cfg
+        if b.touched_down(t, b.descent.rate, c.land_speed_max, c.land_detect_s):
+            self._say("state_loss", "touchdown", t, "failsafe descent: touchdown, disarming", INFO, since=b.since)
+            self._end_descent()
+            sup.set_landed(Landed.ON_GROUND)
+            sup.disarm(t, force=True)
+            return None
+        thrust, tau = b.descent.step(b.att.q, b.gyro, b.vert.vz)
+        mixer = controller.mixer
+        w2 = mixer.squared_speeds(thrust, tau)
+        inv = 1.0 / mixer.w_max
+        return (math.sqrt(w2[0]) * inv, math.sqrt(w2[1]) * inv, math.sqrt(w2[2]) * inv, math.sqrt(w2[3]) * inv)
+
+    def _end_descent(self) -> None:
+        self.descending = False
+        self.blind = None
+        self.active = None
+        self._health()
+
+    def _terminate(self, t: float, why: str) -> None:
+        self.descending = False
+        self.blind = None
+        self.sup.terminate(t, f"failsafe: {why}")
+        self._health()
+
+    # ------------------------------------------------------------------ a GCS takes over
+
+    def takeover(self, t: float, state_fresh: bool) -> str | None:
+        """A GCS asks for a mode: None to let it (it ends the failsafe in force), or why not."""
+        if not self.sup.armed:
+            return None
+        if self.descending or (self.blind is not None and not state_fresh):
+            if not state_fresh:
+                return "failsafe: no state estimate, mode change refused"
+            self._say("state_loss", "exit", t, "failsafe descent ended: GCS took over", INFO)
+            self._end_descent()
+            if self.on_takeover is not None:
+                self.on_takeover()
+        elif self.active is not None:
+            self._say(self.active, "exit", t, "failsafe ended: GCS changed the mode", INFO)
+            self.active = None
+        return None
+
+    # ------------------------------------------------------------------ what it tells
+
+    def _health(self) -> None:
+        """SYS_STATUS health the failsafes know better than the estimate's freshness."""
+        alive = lost = 0
+        b = self.blind
+        if self.descending and b is not None:
+            alive = IMU_ALIVE | (SENSOR_ABSOLUTE_PRESSURE if b.baro_t > -math.inf else 0)
+            lost = SENSOR_GPS | SENSOR_PREARM_CHECK
+        if self.gps.lost:
+            lost |= SENSOR_GPS
+        self.sup.sensors = (alive & ESTIMATE_BITS, lost & ESTIMATE_BITS)
+
+    def _say(self, name: str, phase: str, t: float, text: str, severity: int, **extra) -> None:
+        self.sup.text(text, severity)
+        self.sup.events.append(Event("failsafe", {"name": name, "phase": phase, "t": t, "text": text,
+                                                  **extra}))
