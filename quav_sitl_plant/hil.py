@@ -302,6 +302,8 @@ class HilLink:
         sch = self.faults.schedule
         self.fault_events.extend(sch.drain_events())
         self.sensors.channels = sch.sensors
+        odo = sch.sensors.get("odometry")
+        self.sensors.set_odometry_off(odo is not None and odo.off)
         self.sensor_link = sch.links.get("sensor")
         actuator = sch.links.get("actuator")
         if actuator is not None and self.actuator_link is None:

@@ -296,6 +296,7 @@ class SensorSuite:
         # live faults (quav_sitl_plant.faults): unit -> SensorChannel, set by the plant's runner
         self.channels: dict = {}
         self._reported: dict = {}
+        self._odometry_fault_off = False    # a live sensor_off on "odometry" (set_odometry_off)
         for unit, mode in (("accel", imu["accel_fault"]), ("gyro", imu["gyro_fault"]),
                            ("mag", mag["fault"]), ("baro", baro["fault"]), ("gps", gps["fault"]),
                            ("odometry", cfg["odometry"]["fault"])):
@@ -320,7 +321,13 @@ class SensorSuite:
         self._gyro_live = f["gyro"] == "none"
         self._gyro_bits = 0 if f["gyro"] == "off" else GYRO_BITS
         self._imu_live = self._accel_live and self._gyro_live
-        self.odometry_on = f["odometry"] != "off"
+        self.odometry_on = f["odometry"] != "off" and not self._odometry_fault_off
+
+    def set_odometry_off(self, off: bool) -> None:
+        """A live (timeline or Zenoh) sensor_off on "odometry": no ODOMETRY while it acts. (The other
+        sensor kinds on "odometry" are not applied to ODOMETRY yet.)"""
+        self._odometry_fault_off = off
+        self.odometry_on = self._faults["odometry"] != "off" and not off
 
     # ------------------------------------------------------------------ HIL_SENSOR
 

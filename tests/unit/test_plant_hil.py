@@ -262,6 +262,22 @@ def test_faults_off_and_stuck(vehicle):
         link.sensors.set_fault("lidar", "off")
 
 
+def test_a_live_sensor_off_on_odometry_stops_odometry_from_its_step_until_it_ends(vehicle):
+    from quav_sitl_plant.faults import FaultSchedule, parse_fault
+    from quav_sitl_plant.faults.apply import PlantFaults
+    plant = Plant(vehicle, 0.001, position=(0.0, 0.0, -2.0))
+    link = HilLink(plant, SensorSuite())
+    fault = parse_fault({"kind": "sensor_off", "target": "odometry", "onset_s": 0.005, "duration_s": 0.003,
+                         "from_release": False})
+    link.attach_faults(PlantFaults(FaultSchedule([fault], dt=plant.dt), vehicle))
+    odometry = []
+    for _ in range(12):
+        odometry.append("ODOMETRY" in decode_all(link.sample()))
+        link.advance()
+    # the fault acts on the steps that begin at 5, 6 and 7 ms: the samples sent after them lack ODOMETRY
+    assert odometry == [True] * 6 + [False] * 3 + [True] * 3
+
+
 def test_noise_is_seeded_and_per_sensor(vehicle):
     def run(cfg):
         plant, link = held_link(vehicle)
