@@ -26,7 +26,7 @@ nor 0, are dropped and counted as `not_for_us`):
   default a read-only `ParamTable`, params.py);
 * REQUEST_DATA_STREAM -> telemetry.py;
 * PING requests (target 0/0) are answered to their sender, as PX4 does;
-* HEARTBEAT (GCS presence, `peers`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
+* HEARTBEAT (GCS presence, `peers`; a MAV_TYPE_GCS one is the link-loss failsafe's `gcs_heartbeat`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
   COMMAND_ACK, STATUSTEXT: accepted without reply; anything else is counted by type as unknown.
 
 Outgoing: the telemetry streams (streams.py gives the messages and their default rates). Supervisor

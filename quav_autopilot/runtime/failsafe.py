@@ -238,6 +238,11 @@ class Failsafes:
     def state_lost(self, t: float, s, sample, timeout: float, controller) -> tuple | None:
         """Armed and the state older than FS_STATE_TO (s: the last good one, or None): the rotor
         commands of this period, or None (disarmed: the owner commands zero)."""
+        if not self.sup.armed:                  # disarmed by a GCS (or anything) meanwhile: nothing to fly
+            if self.descending:
+                self._end_descent()
+            self.blind = None
+            return None
         if self.blind is None:
             if s is None:
                 self._terminate(t, "no state estimate")

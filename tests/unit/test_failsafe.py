@@ -212,6 +212,18 @@ def test_the_descent_goes_on_when_the_state_comes_back_until_a_gcs_changes_the_m
     assert events(sup)[-1]["phase"] == "exit" and sup.sensors == (0, 0)
 
 
+def test_a_descent_disarmed_by_a_gcs_ends():
+    sup = supervisor()
+    s = hovering(sup)
+    fs = Failsafes(FailsafeConfig(), sup, G)
+    ctrl = FlightController(controller_config())
+    fly_state_loss(fs, sup, s, ctrl, until=0.5)
+    assert fs.descending and sup.disarm(0.5, force=True)[0] == 0
+    sample = imu_sample(hil_sensor(quat(), -1.8), ImuOffsets())
+    assert fs.state_lost(0.501, s, sample, 0.1, ctrl) is None and not fs.descending and fs.blind is None
+    assert sup.sensors == (0, 0)
+
+
 def test_state_loss_on_the_ground_disarms():
     sup = supervisor()
     s = VehicleState(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), quat(), (0.0, 0.0, 0.0))
