@@ -318,3 +318,38 @@ def test_nav_dll_act_4_is_refused_by_the_configuration():
     with pytest.raises(ConfigError, match="NAV_DLL_ACT"):
         autopilot_config(overrides={"failsafe.dll_action": 4})
     assert autopilot_config(overrides={"failsafe.dll_action": 5}).failsafe["dll_action"] == 5
+
+
+# ---------------------------------------------------------------------------------------- the GCS side
+
+def test_only_a_gcs_heartbeat_arms_the_link_loss_failsafe_and_a_mode_change_without_state_is_refused():
+    from pymavlink.dialects.v20 import common as mavlink
+    from test_gcs_link import Rig, ack_of, texts as link_texts
+    from quav_autopilot.link import gcs
+    rig = Rig()
+    fs = Failsafes(FailsafeConfig(dl_loss_t=1.0, dll_action=1), rig.sup, G)
+    fresh = {"now": True}
+    rig.vehicle.attach_failsafe(fs, lambda now: fresh["now"])
+    rig.send(rig.g.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, 8, 0, 0, 4))   # a companion: not a GCS
+    assert fs.gcs.last is None and fs.due == math.inf
+    rig.now = 2.0
+    rig.send(rig.g.heartbeat_encode(mavlink.MAV_TYPE_GCS, 8, 0, 0, 4))
+    assert fs.gcs.last == 2.0 and fs.due == 3.0
+    # armed in the air, the state-loss descent flying: DO_SET_MODE(HOLD) refused while the state is gone
+    s = hovering(rig.sup, t=2.0)
+    rig.vehicle.publish_state(s)
+    fly_state_loss(fs, rig.sup, s, FlightController(controller_config()), until=2.3)
+    assert fs.descending and rig.sup.mode == Mode.LAND
+    fresh["now"] = False
+    out = rig.command(gcs.MAV_CMD_DO_SET_MODE, *set_mode_hold())
+    assert ack_of(out).result == mavlink.MAV_RESULT_DENIED
+    assert "failsafe: no state estimate, mode change refused" in link_texts(out)
+    fresh["now"] = True                          # the state is back: the GCS takes over
+    out = rig.command(gcs.MAV_CMD_DO_SET_MODE, *set_mode_hold())
+    assert ack_of(out).result == mavlink.MAV_RESULT_ACCEPTED and rig.sup.mode == Mode.HOLD and not fs.descending
+
+
+def set_mode_hold():
+    from quav_autopilot.link import modes
+    base, custom = modes.encode(Mode.HOLD)
+    return (base, *modes.unpack(custom))
