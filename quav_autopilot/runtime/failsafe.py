@@ -19,8 +19,9 @@ longer than FS_STATE_TO in flight:
 
 Ground station link (COM_DL_LOSS_T, NAV_DLL_ACT, PX4's names, values and default: 0 disabled, 1 hold,
 2 RTL, 3 land, 5 terminate). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
-none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss. When the
-link returns the action goes on until a GCS changes the mode (PX4's behaviour).
+none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss (disarmed, a
+loss is logged but not said). When the link returns the action goes on until a GCS changes the mode (PX4's
+behaviour).
 
 GPS. No state source uses HIL_GPS (odometry is ODOMETRY, ground truth HIL_STATE_QUATERNION, the
 IMU-aided one HIL_STATE_QUATERNION + HIL_SENSOR), so a GPS loss changes nothing in flight: it is detected
@@ -174,7 +175,7 @@ class Failsafes:
         if self.gcs.heard(t):
             self._say("gcs_link_loss", "exit", t, "GCS link regained"
                       + (": the failsafe goes on until a GCS changes the mode" if self.active == "gcs_link_loss"
-                         else ""), INFO)
+                         else ""), INFO if self.sup.armed else None)
         self._due()
 
     def gps_fix(self, t: float, ok: bool) -> None:
@@ -199,9 +200,10 @@ class Failsafes:
         sup = self.sup
         flying = sup.armed and sup.landed not in (Landed.ON_GROUND, Landed.UNDEFINED)
         if action is None or not flying or self.descending or s is None:
+            # disarmed: logged, not said (nothing is at stake, and the GCS it would tell is gone)
             self._say("gcs_link_loss", "entry", t, "GCS link lost" + ("" if action is None else
-                      f" (no action {'on the ground' if not flying else 'now'})"), WARNING,
-                      since=self.gcs.last, action=None)
+                      f" (no action {'on the ground' if not flying else 'now'})"),
+                      WARNING if sup.armed else None, since=self.gcs.last, action=None)
             return
         self.active = "gcs_link_loss"
         self._say("gcs_link_loss", "entry", t, f"GCS link lost: failsafe {action.upper()}", CRITICAL,
@@ -343,7 +345,9 @@ class Failsafes:
             lost |= SENSOR_GPS
         self.sup.sensors = (alive & ESTIMATE_BITS, lost & ESTIMATE_BITS)
 
-    def _say(self, name: str, phase: str, t: float, text: str, severity: int, **extra) -> None:
-        self.sup.text(text, severity)
+    def _say(self, name: str, phase: str, t: float, text: str, severity: int | None, **extra) -> None:
+        """A STATUSTEXT (unless severity is None) and the "failsafe" event the log keeps."""
+        if severity is not None:
+            self.sup.text(text, severity)
         self.sup.events.append(Event("failsafe", {"name": name, "phase": phase, "t": t, "text": text,
                                                   **extra}))

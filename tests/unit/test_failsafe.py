@@ -295,6 +295,12 @@ def test_gcs_link_loss_terminates_with_nav_dll_act_5_and_only_announces_with_0()
     fs.tick(1.0 + DT, s)
     assert sup.armed and sup.mode == Mode.MISSION and events(sup)[0]["action"] is None
     assert (4, "GCS link lost") in texts(sup)
+    sup = supervisor()                            # disarmed: logged, not said
+    fs = Failsafes(FailsafeConfig(dl_loss_t=1.0, dll_action=1), sup, G)
+    fs.gcs_heartbeat(0.0)
+    fs.tick(1.0 + DT, None)
+    fs.gcs_heartbeat(2.0)
+    assert [e["phase"] for e in events(sup)] == ["entry", "exit"] and texts(sup) == []
 
 
 def test_gps_loss_is_announced_and_shown_in_the_health_bits_and_changes_nothing_else():
