@@ -104,6 +104,7 @@ class Autopilot:
                                               armed=self._armed, attitude=self._attitude, config=cfg.imu,
                                               g=ctrl_cfg.g)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
+        self._gps_payload = None        # the latest HIL_GPS payload not yet judged (failsafe.gps_fix)
         self.imu_offsets = ImuOffsets.from_config(cfg.imu)
         # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
         self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
@@ -166,7 +167,6 @@ class Autopilot:
         (`_inertial_step`); everything else is the same for every source."""
         sample_us = None
         state_rec = None
-        gps = None
         sysid = self.cfg.sysid
         gt_source = self.cfg.state_source != "odometry"
         for frame in self.parser.feed(data):
@@ -185,11 +185,9 @@ class Autopilot:
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_GPS:
-                gps = decode(mid, frame.payload)
+                self._gps_payload = frame.payload     # judged off the hot path (after_step)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
-        if gps is not None:                   # 10 Hz: GPS loss is announced (no state source uses it)
-            self.failsafe.gps_fix(self.clock.now if now_us is None else now_us * 1e-6, gps.fix_type >= 3)
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -407,6 +405,10 @@ class Autopilot:
                                 self.ctrl_cfg.c_q)
             vehicle.publish_battery(BatteryReading.of(self.battery))
             vehicle.publish_imu(self._last_imu)
+            gps = self._gps_payload
+            if gps is not None:           # GPS loss is announced only: no state source uses HIL_GPS
+                self._gps_payload = None
+                self.failsafe.gps_fix(now, decode(MSG_ID_HIL_GPS, gps).fix_type >= 3)
             if self.ref is not None:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,

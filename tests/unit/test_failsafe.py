@@ -359,3 +359,28 @@ def set_mode_hold():
     from quav_autopilot.link import modes
     base, custom = modes.encode(Mode.HOLD)
     return (base, *modes.unpack(custom))
+
+
+def test_the_autopilot_announces_a_gps_fix_loss_from_hil_gps_and_its_health_bit_follows():
+    from quav_autopilot.app import Autopilot
+    from quav_wire import Encoder
+    ap = Autopilot(autopilot_config(), controller_config())
+    enc = Encoder(1, 200)
+
+    def step(k, fix):
+        t = k * 1000
+        d = enc.hil_sensor(t, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 1013.0, 0.0, 0.0, 25.0, 0x1FFF, 0)
+        if k % 100 == 0:
+            d += enc.hil_gps(t, fix, 473977420, 85455940, 488000, 50, 50, 0, 0, 0, 0, 65535, 12)
+        assert ap.on_hil(d) is not None
+        ap.after_step(ap.clock.now)
+
+    for k in range(1, 1001):                      # 1 s with a 3D fix
+        step(k, 3)
+    assert ap.supervisor.sensors == (0, 0)
+    for k in range(1001, 2500):                   # then fix type 0 (gps_fix_loss): lost 1 s after the last fix
+        step(k, 0)
+    lost = [e.value for e in ap.vehicle.take_events() if e.kind == "failsafe"]
+    assert [e["name"] for e in lost] == ["gps_loss"] and lost[0]["since"] == pytest.approx(1.0, abs=0.005)
+    assert 1.0 < lost[0]["t"] - lost[0]["since"] <= 1.0 + DT + 1e-9
+    assert ap.supervisor.sensors[1] == SENSOR_GPS
