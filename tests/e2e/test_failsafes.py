@@ -88,7 +88,7 @@ def test_gcs_link_loss_holds_and_a_lost_state_descends_level_to_the_ground(tmp_p
     seen = {}
 
     def during(v, pids):
-        t0 = v.vehicle_time
+        t0 = seen["t0"] = v.vehicle_time
         heartbeat = v.mav.heartbeat_encode(6, 8, 0, 0, 4)        # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
         while v.vehicle_time < t0 + 0.5:
             v.send(heartbeat)
@@ -108,7 +108,7 @@ def test_gcs_link_loss_holds_and_a_lost_state_descends_level_to_the_ground(tmp_p
     # the GCS link: lost COM_DL_LOSS_T after the last heartbeat the vehicle heard, and it holds
     assert link["name"] == "gcs_link_loss" and link["action"] == "hold"
     assert 0.5 - 1e-9 < link["t"] - link["since"] <= 0.5 + CONTROL_PERIOD + 1e-9
-    assert link["since"] <= seen["last_sent"] + 0.1
+    assert seen["t0"] + 0.4 < link["since"] < seen["last_sent"] + 0.5     # (the test sees the clock late)
     assert (link["t"], "HOLD") in [(pytest.approx(t, abs=1e-9), m) for t, m in _modes(tmp_path)]
     # the state: lost FS_STATE_TO after the last ODOMETRY (the sample before the fault's first step)
     onset, = _fault_onsets(tmp_path)
