@@ -145,8 +145,11 @@ class Autopilot:
         self.running_control = False
 
     def _state_fresh(self, now: float) -> bool:
-        s = self.state
-        return s is not None and now - s.t <= self.supervisor.cfg.state_timeout_s
+        """The state estimate is current (FS_STATE_TO; the IMU-aided one: its last fix), as _control judges."""
+        s, timeout = self.state, self.supervisor.cfg.state_timeout_s
+        if s is None or now - s.t > timeout:
+            return False
+        return self.inertial is None or now - self.inertial.fix_t <= timeout
 
     def _set_params_persisted(self, values: dict, now: float) -> str | None:
         return self.param_service.set_local(values, now, persist=True)
@@ -284,6 +287,8 @@ class Autopilot:
         sup = self.supervisor
         fs = self.failsafe
         fresh = s is not None and t - s.t <= sup.cfg.state_timeout_s
+        if fresh and self.inertial is not None:     # the IMU-aided state is as fresh as its last fix
+            fresh = t - self.inertial.fix_t <= sup.cfg.state_timeout_s
         if t >= fs.due:
             fs.tick(t, s if fresh else None)
         if fs.descending:
@@ -337,8 +342,9 @@ class Autopilot:
 
     def _failsafe_step(self, t: float, s) -> None:
         """One period of the state-loss failsafe: its rotor commands, or zero once it disarmed."""
+        since = self.inertial.fix_t if self.inertial is not None else None
         u = self.failsafe.state_lost(t, s, imu_sample(self._last_imu, self.imu_offsets),
-                                     self.supervisor.cfg.state_timeout_s, self.controller)
+                                     self.supervisor.cfg.state_timeout_s, self.controller, since)
         self.commands = u if u is not None and self.supervisor.armed else (0.0, 0.0, 0.0, 0.0)
         self.running_control = False
         self.ref = None

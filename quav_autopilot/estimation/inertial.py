@@ -60,6 +60,11 @@ class InertialAided:
             self._q = s.q
         self._m = s
 
+    @property
+    def fix_t(self) -> float | None:
+        """Time of the latest absolute measurement (how fresh the estimate really is), None before one."""
+        return None if self._m is None else self._m.t
+
     def imu(self, t: float, f_body: Vec3, gyro: Vec3) -> VehicleState | None:
         """One IMU sample at t (specific force [m/s^2], body rates [rad/s]); the state, once started. A
         non-finite sample gives None and leaves the estimate as it was (callers bound the range too)."""

@@ -24,7 +24,8 @@ loss is logged but not said). When the link returns the action goes on until a G
 behaviour).
 
 GPS. No state source uses HIL_GPS (odometry is ODOMETRY, ground truth HIL_STATE_QUATERNION, the
-IMU-aided one HIL_STATE_QUATERNION + HIL_SENSOR), so a GPS loss changes nothing in flight: it is detected
+IMU-aided one HIL_STATE_QUATERNION + HIL_SENSOR: its state counts as fresh only as long as its last
+ground-truth fix), so a GPS loss changes nothing in flight: it is detected
 (no HIL_GPS with a 3D fix for `gps_timeout_s`, after one was seen), announced and shown as the SYS_STATUS
 GPS bit.
 
@@ -108,10 +109,10 @@ def imu_sample(hs, offsets):
 class BlindFlight:
     """IMU and barometer tracking from the last good state `s`, and the level descent on them."""
 
-    def __init__(self, s, t: float, g: float):
+    def __init__(self, s, t: float, g: float, since: float | None = None):
         self.att = AttitudeFilter(s.q, s.t, g=g)
         self.vert = BaroVertical(s.p[2], s.v[2], None, s.t, g=g)
-        self.since = s.t                    # the last good state
+        self.since = s.t if since is None else since     # the last good state (or fix)
         self.imu_t = self.baro_t = -math.inf
         self.gyro = s.omega
         self.descent: LevelDescent | None = None
@@ -237,8 +238,10 @@ class Failsafes:
             self._say("state_loss", "state_back", t, "state estimate back: the descent goes on until a GCS "
                       "changes the mode", INFO)
 
-    def state_lost(self, t: float, s, sample, timeout: float, controller) -> tuple | None:
-        """Armed and the state older than FS_STATE_TO (s: the last good one, or None): the rotor
+    def state_lost(self, t: float, s, sample, timeout: float, controller, since: float | None = None
+                   ) -> tuple | None:
+        """Armed and the state older than FS_STATE_TO (s: the last good one, or None; since: the time
+        of its source's last sample when that is not s.t, as for the IMU-aided source): the rotor
         commands of this period, or None (disarmed: the owner commands zero)."""
         if not self.sup.armed:                  # disarmed by a GCS (or anything) meanwhile: nothing to fly
             if self.descending:
@@ -249,7 +252,7 @@ class Failsafes:
             if s is None:
                 self._terminate(t, "no state estimate")
                 return None
-            self.blind = BlindFlight(s, t, self.g)
+            self.blind = BlindFlight(s, t, self.g, since)
         b = self.blind
         b.track(t, *sample)
         if not self.descending:

@@ -384,3 +384,30 @@ def test_the_autopilot_announces_a_gps_fix_loss_from_hil_gps_and_its_health_bit_
     assert [e["name"] for e in lost] == ["gps_loss"] and lost[0]["since"] == pytest.approx(1.0, abs=0.005)
     assert 1.0 < lost[0]["t"] - lost[0]["since"] <= 1.0 + DT + 1e-9
     assert ap.supervisor.sensors[1] == SENSOR_GPS
+
+
+def test_the_imu_aided_source_counts_as_lost_fs_state_to_after_its_last_ground_truth_fix():
+    import dataclasses
+    from quav_autopilot.app import Autopilot
+    from quav_wire import Encoder
+    ap = Autopilot(dataclasses.replace(autopilot_config(), state_source="ground_truth_imu"), controller_config())
+    enc = Encoder(1, 200)
+
+    def step(k, truth):
+        t = k * 1000
+        d = enc.hil_sensor(t, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 960.0, 0.0, 490.0, 25.0, 0x1FFF, 0)
+        if truth and k % 5 == 0:                  # 200 Hz, hovering 2 m above home
+            d += enc.hil_state_quaternion(t, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 473977420, 85455940, 490000,
+                                          0, 0, 0, 0, 0, 0, 0, -1000)
+        assert ap.on_hil(d) is not None
+        ap.after_step(ap.clock.now)
+
+    for k in range(1, 301):
+        step(k, True)
+    assert ap.supervisor.arm(ap.clock.now, ap.state)[0] == 0 and ap.supervisor.mode == Mode.HOLD
+    for k in range(301, 600):                     # the IMU goes on, the ground truth stops after 300 ms
+        step(k, False)
+    entry, = [e.value for e in ap.vehicle.take_events() if e.kind == "failsafe"]
+    assert entry["action"] == "descend" and entry["since"] == pytest.approx(0.3)
+    assert 0.1 < entry["t"] - 0.3 <= 0.1 + DT + 1e-9
+    assert ap.supervisor.mode == Mode.LAND and ap.failsafe.descending
