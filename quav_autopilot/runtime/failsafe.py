@@ -15,10 +15,11 @@ longer than FS_STATE_TO in flight:
   control period without a new state (from the last good state), so the descent begins from an attitude
   already propagated over the timeout. As on PX4, the action goes on when the state comes back (said in
   a STATUSTEXT) until a ground station changes the mode, which is refused while the state is still gone.
-  On the ground (armed, idle) a lost state disarms.
+  On the ground (armed, idle) a lost state disarms. FS_STATE_ACT is ours: PX4 has no one parameter for
+  this (without a position it descends, without an attitude it terminates; so do we with FS_STATE_ACT 0).
 
 Ground station link (COM_DL_LOSS_T, NAV_DLL_ACT, PX4's names, values and default: 0 disabled, 1 hold,
-2 RTL, 3 land, 5 terminate). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
+2 RTL, 3 land, 5 terminate; COM_DL_LOSS_T from 0.1 s here, from 5 s on PX4). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
 none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss (disarmed, a
 loss is logged but not said). When the link returns the action goes on until a GCS changes the mode (PX4's
 behaviour).
@@ -40,11 +41,12 @@ from dataclasses import dataclass
 
 from ..control.level_descent import LevelDescent
 from ..estimation.imu_only import AttitudeFilter, BaroVertical
-from ..link.mavlink_ids import (ESTIMATE_BITS, SENSOR_3D_ACCEL, SENSOR_3D_GYRO, SENSOR_3D_MAG,
+from ..estimation.sources import IMU_MAX_ACCEL, IMU_MAX_GYRO
+from ..link.mavlink_ids import (ESTIMATE_BITS, MAV_SEVERITY_CRITICAL as CRITICAL, MAV_SEVERITY_INFO as INFO,
+                                MAV_SEVERITY_WARNING as WARNING, SENSOR_3D_ACCEL, SENSOR_3D_GYRO, SENSOR_3D_MAG,
                                 SENSOR_ABSOLUTE_PRESSURE, SENSOR_AHRS, SENSOR_GPS, SENSOR_PREARM_CHECK)
 from .supervisor import Event, Landed, Mode, Supervisor
 
-CRITICAL, WARNING, INFO = 2, 4, 6                   # MAV_SEVERITY
 STATE_ACTIONS = {0: "descend", 1: "terminate"}      # FS_STATE_ACT
 DLL_ACTIONS = {0: None, 1: "hold", 2: "rtl", 3: "land", 5: "terminate"}   # NAV_DLL_ACT (PX4's values)
 ACCEL_BITS, GYRO_BITS, PRESSURE_ALT_BIT = 0x007, 0x038, 0x800    # HIL_SENSOR.fields_updated
@@ -91,7 +93,8 @@ class Presence:
 
 def imu_sample(hs, offsets):
     """(specific force | None, body rates | None, pressure altitude | None) of a HIL_SENSOR record, the
-    calibration offsets applied; None for each group the sample does not carry as new."""
+    calibration offsets applied; None for each group the sample does not carry as new, or carries broken
+    (not finite, or beyond any real IMU's range: estimation/sources.py IMU_MAX_ACCEL, IMU_MAX_GYRO)."""
     if hs is None:
         return None, None, None
     fu = hs.fields_updated
@@ -99,9 +102,10 @@ def imu_sample(hs, offsets):
     f = (hs.xacc - ax, hs.yacc - ay, hs.zacc - az) if fu & ACCEL_BITS == ACCEL_BITS else None
     w = (hs.xgyro - gx, hs.ygyro - gy, hs.zgyro - gz) if fu & GYRO_BITS == GYRO_BITS else None
     b = hs.pressure_alt if fu & PRESSURE_ALT_BIT else None
-    if f is not None and not math.isfinite(f[0] + f[1] + f[2]):
+    # NaN fails every comparison, so the bounds refuse it with +-inf
+    if f is not None and not (abs(f[0]) <= IMU_MAX_ACCEL and abs(f[1]) <= IMU_MAX_ACCEL and abs(f[2]) <= IMU_MAX_ACCEL):
         f = None
-    if w is not None and not math.isfinite(w[0] + w[1] + w[2]):
+    if w is not None and not (abs(w[0]) <= IMU_MAX_GYRO and abs(w[1]) <= IMU_MAX_GYRO and abs(w[2]) <= IMU_MAX_GYRO):
         w = None
     return f, w, b
 

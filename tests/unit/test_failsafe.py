@@ -411,3 +411,14 @@ def test_the_imu_aided_source_counts_as_lost_fs_state_to_after_its_last_ground_t
     assert entry["action"] == "descend" and entry["since"] == pytest.approx(0.3)
     assert 0.1 < entry["t"] - 0.3 <= 0.1 + DT + 1e-9
     assert ap.supervisor.mode == Mode.LAND and ap.failsafe.descending
+
+
+def test_imu_samples_without_their_flags_or_broken_are_not_used():
+    off = ImuOffsets(accel=(0.1, 0.0, 0.0), gyro=(0.0, 0.01, 0.0))
+    f, w, b = imu_sample(hil_sensor(quat(), -2.0), off)
+    assert f == pytest.approx((-0.1, 0.0, -G)) and w == pytest.approx((0.0, -0.01, 0.0)) and b == 490.0
+    assert imu_sample(hil_sensor(quat(), -2.0, imu=False, baro=False), off) == (None, None, None)
+    bad = hil_sensor(quat(), -2.0)
+    bad.xacc, bad.zgyro = float("nan"), 1e6
+    assert imu_sample(bad, off) == (None, None, 490.0)
+    assert imu_sample(None, off) == (None, None, None)
