@@ -103,3 +103,5 @@ class Orders(Protocol):
     def gcs_heartbeat(self, now: float) -> None: ...     # a MAV_TYPE_GCS HEARTBEAT (link-loss failsafe)
     def calibrate(self, params, now: float) -> tuple[int, str]: ...
     def calibration_progress(self, now: float) -> tuple[int | None, int]: ...   # (final or None, 0..100)
+    def inject_failure(self, params, now: float) -> tuple[int, str]: ...         # IN_PROGRESS: forwarded
+    def failure_progress(self, now: float) -> tuple[int | None, int]: ...       # the plant's verdict
