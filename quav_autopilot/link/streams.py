@@ -117,7 +117,7 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
     elif snap.calibrating:
         status = MAV_STATE_CALIBRATING
     elif st.armed:
-        status = MAV_STATE_ACTIVE if fresh(snap, now) else MAV_STATE_CRITICAL
+        status = MAV_STATE_ACTIVE if fresh(snap, now) and st.failsafe is None else MAV_STATE_CRITICAL
     else:
         status = MAV_STATE_STANDBY
     return mav.heartbeat_encode(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base, custom, status, 3)

@@ -160,9 +160,19 @@ class Failsafes:
         self.gps = Presence(cfg.gps_timeout_s)
         self.blind: BlindFlight | None = None     # tracking since the state stopped (None: it is fresh)
         self.descending = False                   # the state-loss descent flies the vehicle
-        self.active: str | None = None            # the failsafe whose action is in force
+        self._active: str | None = None           # the failsafe whose action is in force (`active`)
         self.due = math.inf                       # tick() is owed from this time on
         self.on_takeover = None                   # called when a GCS takes the vehicle back from the descent
+
+    @property
+    def active(self) -> str | None:
+        """The failsafe whose action is in force ("state_loss", "gcs_link_loss") or None; the supervisor's
+        status carries it (HEARTBEAT's system_status is CRITICAL meanwhile, as on PX4)."""
+        return self._active
+
+    @active.setter
+    def active(self, name: str | None) -> None:
+        self._active = self.sup.failsafe = name
 
     # ------------------------------------------------------------------ configuration
 
@@ -265,12 +275,13 @@ class Failsafes:
 
     def _enter_state_loss(self, t: float, b: BlindFlight, timeout: float, controller):
         sup = self.sup
-        self.active = "state_loss"
         if sup.landed in (Landed.ON_GROUND, Landed.UNDEFINED):
             self._say("state_loss", "entry", t, "state estimate lost on the ground: disarming", CRITICAL,
                       since=b.since, action="disarm")
+            self.blind = None
             sup.disarm(t, force=True)
             return None
+        self.active = "state_loss"
         imu = not b.imu_lost(t, timeout)
         action = STATE_ACTIONS.get(self.cfg.state_action, "descend") if imu else "terminate"
         why = f"state estimate lost for {t - b.since:.3f} s" + ("" if imu else ", no IMU either")
@@ -318,6 +329,7 @@ class Failsafes:
     def _terminate(self, t: float, why: str) -> None:
         self.descending = False
         self.blind = None
+        self.active = None                  # disarmed: nothing is in force any more
         self.sup.terminate(t, f"failsafe: {why}")
         self._health()
 

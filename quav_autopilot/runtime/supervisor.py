@@ -100,6 +100,7 @@ class SupervisorStatus(NamedTuple):
     state_timeout_s: float
     home: tuple[float, float, float]
     sensors: tuple[int, int] = (0, 0)    # SYS_STATUS bits the failsafes know (alive, lost): runtime/failsafe.py
+    failsafe: str | None = None         # the failsafe whose action is in force (runtime/failsafe.py)
 
 
 @dataclass
@@ -143,6 +144,7 @@ class Supervisor:
         self.fence_breach: str | None = None    # what the vehicle breaks now (None: inside, or no fence)
         self._fence_due = -math.inf
         self.sensors = (0, 0)                   # (alive, lost) SYS_STATUS sensor bits (runtime/failsafe.py)
+        self.failsafe: str | None = None        # the failsafe in force (runtime/failsafe.py sets it)
 
     # ------------------------------------------------------------------ state input
 
@@ -289,7 +291,7 @@ class Supervisor:
         cfg = self.cfg
         return SupervisorStatus(self.mode, self.armed, self.landed, self.current_seq, self.mission_phase,
                                 self.flying_replaced_plan, self.fence_active, cfg.fence_action,
-                                self.fence_breach, cfg.state_timeout_s, cfg.home, self.sensors)
+                                self.fence_breach, cfg.state_timeout_s, cfg.home, self.sensors, self.failsafe)
 
     @property
     def flying_replaced_plan(self) -> int | None:

@@ -191,7 +191,7 @@ def test_state_loss_with_no_imu_left_terminates_and_fs_state_act_1_terminates_an
         fs = Failsafes(FailsafeConfig(state_action=action), sup, G)
         cmds = fly_state_loss(fs, sup, s, FlightController(controller_config()), until=0.5, imu=imu)
         entry = events(sup)[0]
-        assert entry["action"] == "terminate" and not sup.armed
+        assert entry["action"] == "terminate" and not sup.armed and sup.failsafe is None
         assert sup.cfg.state_timeout_s < entry["t"] - s.t <= sup.cfg.state_timeout_s + DT + 1e-9
         assert any("flight termination, motors off" in txt for _, txt in texts(sup))
         assert all(u is None for t, u, z, vz in cmds if t > entry["t"])
@@ -204,12 +204,12 @@ def test_the_descent_goes_on_when_the_state_comes_back_until_a_gcs_changes_the_m
     took_over = []
     fs.on_takeover = lambda: took_over.append(True)
     fly_state_loss(fs, sup, s, FlightController(controller_config()), until=1.0, fresh_from=0.6)
-    assert fs.descending and sup.mode == Mode.LAND and sup.armed
+    assert fs.descending and sup.mode == Mode.LAND and sup.armed and sup.status().failsafe == "state_loss"
     assert [e["phase"] for e in events(sup)] == ["entry", "state_back"]      # said once
     assert fs.takeover(1.0, state_fresh=False) == "failsafe: no state estimate, mode change refused"
     assert fs.descending
     assert fs.takeover(1.0, state_fresh=True) is None and not fs.descending and took_over
-    assert events(sup)[-1]["phase"] == "exit" and sup.sensors == (0, 0)
+    assert events(sup)[-1]["phase"] == "exit" and sup.sensors == (0, 0) and sup.status().failsafe is None
 
 
 def test_a_descent_disarmed_by_a_gcs_ends():
@@ -231,7 +231,7 @@ def test_state_loss_on_the_ground_disarms():
     sup.arm(0.0, s)
     fs = Failsafes(FailsafeConfig(), sup, G)
     assert fs.state_lost(0.2, s, imu_sample(hil_sensor(quat(), 0.0), ImuOffsets()), 0.1, None) is None
-    assert not sup.armed and events(sup)[0]["action"] == "disarm"
+    assert not sup.armed and events(sup)[0]["action"] == "disarm" and sup.failsafe is None and fs.blind is None
 
 
 class Mission(Supervisor):
@@ -278,9 +278,9 @@ def test_gcs_link_loss_acts_after_com_dl_loss_t_and_keeps_its_action_when_the_li
     e = events(sup)[0]
     assert (e["name"], e["action"], e["since"]) == ("gcs_link_loss", mode.name.lower(), 1.5)
     fs.gcs_heartbeat(5.0)                         # the link returns: the action goes on
-    assert sup.mode == mode and fs.active == "gcs_link_loss" and events(sup)[-1]["phase"] == "exit"
+    assert sup.mode == mode and sup.status().failsafe == "gcs_link_loss" and events(sup)[-1]["phase"] == "exit"
     assert (6, "GCS link regained: the failsafe goes on until a GCS changes the mode") in texts(sup)
-    assert fs.takeover(5.1, True) is None and fs.active is None
+    assert fs.takeover(5.1, True) is None and sup.status().failsafe is None
 
 
 def test_gcs_link_loss_terminates_with_nav_dll_act_5_and_only_announces_with_0():
@@ -422,3 +422,19 @@ def test_imu_samples_without_their_flags_or_broken_are_not_used():
     bad.xacc, bad.zgyro = float("nan"), 1e6
     assert imu_sample(bad, off) == (None, None, 490.0)
     assert imu_sample(None, off) == (None, None, None)
+
+
+def test_heartbeat_says_critical_while_a_failsafe_is_in_force():
+    from quav_autopilot.link.mavlink_ids import MAV_STATE_ACTIVE, MAV_STATE_CRITICAL
+    from test_gcs_link import Rig
+    rig = Rig()
+    rig.set_state(p=(0.0, 0.0, -2.0))
+    assert rig.sup.arm(0.0, rig.vehicle.state)[0] == 0
+    fs = Failsafes(FailsafeConfig(dl_loss_t=1.0, dll_action=1), rig.sup, G)
+    assert rig.heartbeat().system_status == MAV_STATE_ACTIVE
+    rig.sup._set_mode(Mode.MISSION)
+    fs.gcs_heartbeat(0.0)
+    rig.now = 1.0 + DT
+    rig.set_state(p=(0.0, 0.0, -2.0))
+    fs.tick(rig.now, rig.vehicle.state)
+    assert rig.sup.mode == Mode.HOLD and rig.heartbeat().system_status == MAV_STATE_CRITICAL
