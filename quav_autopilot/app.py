@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from enum import Enum
 
-from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
+from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_GPS, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
 from quav_wire import Encoder, FrameParser, decode
 from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 from quav_wire.hil_commands import CRC_EXTRA as _CMD_CRC, EXTRA_MESSAGES as _CMD_MESSAGES
@@ -31,6 +31,7 @@ from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
+from .runtime.failsafe import FailsafeConfig, Failsafes, imu_sample
 from .runtime.failure_injection import FailureInjection
 from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
@@ -53,6 +54,9 @@ class Autopilot:
         self.controller = FlightController(ctrl_cfg)
         sup = self._take_supervisor_section(cfg)
         self.supervisor = Supervisor(SupervisorConfig(**sup), self._build_mission)
+        # lost state, GCS link and GPS (runtime/failsafe.py): checked when due, flown while the state is gone
+        self.failsafe = Failsafes(FailsafeConfig(**(cfg.failsafe or {})), self.supervisor, ctrl_cfg.g)
+        self.failsafe.on_takeover = self._failsafe_takeover
         self.params = ParamStore({"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
                                  {"controller": self._controller_config, "autopilot": self._autopilot_config})
         self.param_service = ParamService(self.params, armed=self._armed, on_change=self._param_changed,
@@ -104,6 +108,7 @@ class Autopilot:
                                               armed=self._armed, attitude=self._attitude, config=cfg.imu,
                                               g=ctrl_cfg.g)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
+        self._gps_payload = None        # the latest HIL_GPS payload not yet judged (failsafe.gps_fix)
         self.imu_offsets = ImuOffsets.from_config(cfg.imu)
         # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
         # MAV_CMD_INJECT_FAILURE goes to the plant (runtime/failure_injection.py): its COMMAND_LONG rides
@@ -115,6 +120,7 @@ class Autopilot:
                                log_events=log is not None, failure=self.failure)
         self.vehicle.publish_imu_offsets(self.imu_offsets)
         self.vehicle.publish_battery(BatteryReading.of(self.battery))
+        self.vehicle.attach_failsafe(self.failsafe, self._state_fresh)
         self._aux_due = 0.0
         self._tick_t = 0.0              # real time: the time of the last control period (control_tick)
 
@@ -143,6 +149,17 @@ class Autopilot:
 
     def _attitude(self):
         return self.state.q if self.state is not None else None
+
+    def _failsafe_takeover(self) -> None:
+        """A GCS took the vehicle back from the state-loss descent: the cascade starts afresh."""
+        self.running_control = False
+
+    def _state_fresh(self, now: float) -> bool:
+        """The state estimate is current (FS_STATE_TO; the IMU-aided one: its last fix), as _control judges."""
+        s, timeout = self.state, self.supervisor.cfg.state_timeout_s
+        if s is None or now - s.t > timeout:
+            return False
+        return self.inertial is None or now - self.inertial.fix_t <= timeout
 
     def _set_params_persisted(self, values: dict, now: float) -> str | None:
         return self.param_service.set_local(values, now, persist=True)
@@ -180,6 +197,8 @@ class Autopilot:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
+            elif mid == MSG_ID_HIL_GPS:
+                self._gps_payload = frame.payload     # judged off the hot path (after_step)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
             elif mid == MSG_ID_COMMAND_ACK or mid == MSG_ID_STATUSTEXT:
@@ -279,15 +298,29 @@ class Autopilot:
     def _control(self, t: float) -> None:
         s = self.state
         sup = self.supervisor
+        fs = self.failsafe
         fresh = s is not None and t - s.t <= sup.cfg.state_timeout_s
-        if s is not None:
-            sup.observe(s)
+        if fresh and self.inertial is not None:     # the IMU-aided state is as fresh as its last fix
+            fresh = t - self.inertial.fix_t <= sup.cfg.state_timeout_s
+        if t >= fs.due:
+            fs.tick(t, s if fresh else None)
+        if fs.descending:
+            # the state-loss descent flies until touchdown or a GCS mode change, state or no state
+            if fresh:
+                fs.state_fresh(t)
+            else:
+                self.stale_samples += 1
+            self._failsafe_step(t, s)
+            return
         if not fresh:
-            # no current estimate: keep the last command (a failsafe decides what happens next)
+            # no current estimate for FS_STATE_TO: the state-loss failsafe (descend or terminate)
             self.stale_samples += 1
             if not sup.armed:
                 self.commands = (0.0, 0.0, 0.0, 0.0)
+            else:
+                self._failsafe_step(t, s)
             return
+        sup.observe(s)
         ref = sup.reference(t, s)
         if ref is None:
             if self.stats is not None:      # the mission ended in a landing (disarmed): summary now
@@ -303,7 +336,10 @@ class Autopilot:
             # again and turns into a torque spike (a 40 ms plant stall threw the vehicle 0.5 rad)
             self.held_commands += 1
             self.holds.held(t - self._ctrl_state_t)
+            fs.state_missing(t, s, imu_sample(self._last_imu, self.imu_offsets))
             return
+        if fs.blind is not None:
+            fs.state_fresh(t)
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
@@ -316,6 +352,15 @@ class Autopilot:
             return
         self.ref = ref
         self._track(t, sup)
+
+    def _failsafe_step(self, t: float, s) -> None:
+        """One period of the state-loss failsafe: its rotor commands, or zero once it disarmed."""
+        since = self.inertial.fix_t if self.inertial is not None else None
+        u = self.failsafe.state_lost(t, s, imu_sample(self._last_imu, self.imu_offsets),
+                                     self.supervisor.cfg.state_timeout_s, self.controller, since)
+        self.commands = u if u is not None and self.supervisor.armed else (0.0, 0.0, 0.0, 0.0)
+        self.running_control = False
+        self.ref = None
 
     def _track(self, t: float, sup: Supervisor) -> None:
         """Tracking statistics over each mission flown (the run summary)."""
@@ -396,6 +441,10 @@ class Autopilot:
                                 self.ctrl_cfg.c_q)
             vehicle.publish_battery(BatteryReading.of(self.battery))
             vehicle.publish_imu(self._last_imu)
+            gps = self._gps_payload
+            if gps is not None:           # GPS loss is announced only: no state source uses HIL_GPS
+                self._gps_payload = None
+                self.failsafe.gps_fix(now, decode(MSG_ID_HIL_GPS, gps).fix_type >= 3)
             if self.ref is not None:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
@@ -448,7 +497,8 @@ class Autopilot:
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
             self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu,
-                               failure_injection=new_cfg.failure_injection)
+                               failsafe=new_cfg.failsafe, failure_injection=new_cfg.failure_injection)
+            self.failsafe.configure(FailsafeConfig(**new_cfg.failsafe))
             self.calibration.config = new_cfg.imu
             self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
             self.vehicle.publish_imu_offsets(self.imu_offsets)

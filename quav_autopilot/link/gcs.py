@@ -26,7 +26,7 @@ nor 0, are dropped and counted as `not_for_us`):
   default a read-only `ParamTable`, params.py);
 * REQUEST_DATA_STREAM -> telemetry.py;
 * PING requests (target 0/0) are answered to their sender, as PX4 does;
-* HEARTBEAT (GCS presence, `peers`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
+* HEARTBEAT (GCS presence, `peers`; a MAV_TYPE_GCS one is the link-loss failsafe's `gcs_heartbeat`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
   COMMAND_ACK, STATUSTEXT: accepted without reply; anything else is counted by type as unknown.
 
 Outgoing: the telemetry streams (streams.py gives the messages and their default rates). Supervisor
@@ -49,7 +49,8 @@ from . import modes
 from .commands import Command, CommandServer, Peer
 from .fence_encoding import check_fence
 from .mavlink_ids import *  # noqa: F401,F403  (the MAVLink numbers, re-exported for this module's callers)
-from .mavlink_ids import (DEFAULT_CAPABILITIES, DEFAULT_SENSORS, MAV_CMD_DO_SET_MODE, MAV_COMP_ID_AUTOPILOT1, message_id,
+from .mavlink_ids import (DEFAULT_CAPABILITIES, DEFAULT_SENSORS, MAV_CMD_DO_SET_MODE, MAV_COMP_ID_AUTOPILOT1, MAV_TYPE_GCS,
+                          message_id,
                           MAV_RESULT_ACCEPTED, MAV_SEVERITY_WARNING, MSG_EXTENDED_SYS_STATE, MSG_HEARTBEAT,
                           MSG_MISSION_CURRENT)
 from .mission_protocol import MissionServer
@@ -265,6 +266,8 @@ class GcsLink:
             self.silent += 1
             if name == "HEARTBEAT":
                 self.peers[src] = (now, msg.type)
+                if msg.type == MAV_TYPE_GCS:
+                    self.orders.gcs_heartbeat(now)
             elif name == "TIMESYNC" and msg.tc1 == 0:   # a request: answer with our time [ns]
                 return [self._mav.timesync_encode(time_ns(now), msg.ts1)]
             return []

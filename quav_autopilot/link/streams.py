@@ -117,7 +117,7 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
     elif snap.calibrating:
         status = MAV_STATE_CALIBRATING
     elif st.armed:
-        status = MAV_STATE_ACTIVE if fresh(snap, now) else MAV_STATE_CRITICAL
+        status = MAV_STATE_ACTIVE if fresh(snap, now) and st.failsafe is None else MAV_STATE_CRITICAL
     else:
         status = MAV_STATE_STANDBY
     return mav.heartbeat_encode(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base, custom, status, 3)
@@ -126,8 +126,12 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
 def sys_status(mav, now: float, snap: Snapshot, link):
     present = enabled = link.cfg.sensors
     health = present & ~ESTIMATE_BITS
+    alive, lost = snap.status.sensors     # what the failsafes know (runtime/failsafe.py)
     if fresh(snap, now):
         health |= present & ESTIMATE_BITS
+    elif alive:
+        health |= present & alive         # a state-loss descent: the IMU and barometer still work
+    health &= ~lost
     # the geofence: present with one to keep to, enabled when a breach does something, healthy unless
     # breached (healthy too when absent: MAVProxy reports any unhealthy bit as "fence breach")
     st = snap.status
