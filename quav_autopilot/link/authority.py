@@ -14,6 +14,8 @@ Once one is set, these from any other system id are refused and counted (`refuse
 * PARAM_SET -> PARAM_VALUE with the value in force (the protocol's answer to a refused set); reads and
   the _HASH_CHECK cache handshake stay open to all.
 
+With the list set, only a listed system's GCS HEARTBEAT keeps the link-loss failsafe (COM_DL_LOSS_T)
+from firing, as ArduPilot's GCS failsafe listens to SYSID_MYGCS only: a stranger cannot hold it off.
 The first refusal of each system id also goes out as one STATUSTEXT (never one per message: a
 stranger's flood must not flood the ground stations' screens). A PARAM_SET of the list itself that
 would leave it non-empty without the sender's own id is refused too, so an allowed GCS cannot lock
@@ -57,6 +59,10 @@ class Authority:
     @property
     def allowed(self) -> frozenset:
         return frozenset(int(v) for v in self.slots() if v)
+
+    def may_command(self, sysid: int) -> bool:
+        allowed = self.allowed
+        return not allowed or sysid in allowed
 
     @property
     def refused_total(self) -> int:

@@ -153,3 +153,16 @@ def test_the_allowed_gcs_cannot_shut_itself_out(rig):
     assert value == 255 and "shut the sender" in "".join(rig.texts(out))
     value, out = rig.set_param(GCS, "MAV_GCS_ALLOW2", 0.0, REAL32)         # a C-casting GCS: the same
     assert value == 255
+
+
+def test_with_the_list_set_only_an_allowed_gcs_heartbeat_keeps_the_link_loss_failsafe_off(rig):
+    heard = []
+    rig.ap.vehicle.gcs_heartbeat = lambda now: heard.append(now)
+    hb = lambda g: g.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4)   # noqa: E731
+    rig.send(STRANGER, hb)
+    assert len(heard) == 1                                                # no list: any GCS, as before
+    rig.set_param(GCS, "MAV_GCS_ALLOW1", 255)
+    rig.send(STRANGER, hb)
+    assert len(heard) == 1                                                # a stranger cannot hold it off
+    rig.send(GCS, hb)
+    assert len(heard) == 2
