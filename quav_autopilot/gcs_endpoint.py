@@ -94,11 +94,12 @@ class GcsEndpoint:
                 continue
             self.received += 1
             msgs = self._decode(data)
-            if addr not in self.peers and addr not in self.remotes:
-                if any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() != self.own_sysid for m in msgs):
+            own = self.own_sysid
+            if any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() != own for m in msgs):
+                if addr in self.peers:
+                    self.peers[addr] = now
+                elif addr not in self.remotes:
                     self._admit(addr, now)
-            elif addr in self.peers and any(m.get_type() == "HEARTBEAT" for m in msgs):
-                self.peers[addr] = now
             if addr in self.peers or addr in self.remotes:
                 out.append(Datagram(addr, msgs, None))
             else:
