@@ -808,6 +808,15 @@ class Plant:
         return self.rotors.wrench(self._effective_speeds())[1:4]
 
     @property
+    def shaft_power(self) -> float:
+        """Mechanical power [W] the rotors take now: sum of drag torque x speed, e_i c_q |w_i|^3 (with
+        the effectiveness e_i of rotor faults); what drains the battery."""
+        cq, eff = self.vehicle.c_q, self._eff
+        if eff is None:
+            return cq * sum(abs(w) ** 3 for w in self._r)
+        return cq * sum(e * abs(w) ** 3 for w, e in zip(self._r, eff))
+
+    @property
     def rotor_faults_active(self) -> bool:
         return self._eff is not None or self._rf is not None
 

@@ -31,6 +31,13 @@ datagram per step, frames concatenated in this order):
                      quaternion, body rates, lat/lon [degE7], alt [mm AMSL], vx/vy/vz [cm/s] NED,
                      ind/true airspeed = |v| [cm/s] (no wind), x/y/zacc [mG] = the ideal
                      accelerometer (body specific force, (0, 0, -1000) at rest).
+  BATTERY_STATUS (147)  the pack (battery.py), at the vehicle file's battery.report_hz (10 Hz),
+                     appended last: id 0, function ALL, type LIPO, temperature unknown (INT16_MAX),
+                     voltages = each cell [mV] (failed ones 0, unused 65535), current [cA] of the load,
+                     consumed [mAh] and energy [hJ] drawn, battery_remaining [%] as the pack's monitor
+                     reads it, charge_state 0 (the autopilot judges the levels), fault_bitmask
+                     CELL_FAIL / DEEP_DISCHARGE. The pack drains over the time since the last report at
+                     the rotors' shaft power of the step it is sent on.
 
 Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
 
@@ -65,6 +72,7 @@ from quav_wire.codec import (COVARIANCE_UNKNOWN, HIL_ACTUATOR_CONTROLS_FLAGS_LOC
                              MAV_MODE_FLAG_SAFETY_ARMED, MSG_ID_HEARTBEAT, MSG_ID_HIL_ACTUATOR_CONTROLS, Encoder)
 from quav_wire.framing import FrameParser
 
+from .battery import Pack
 from .dynamics import Plant
 from .rotation import to_body
 from .sensors import SensorSuite, _clamp_int as _clamp, specific_force_body
@@ -80,6 +88,9 @@ MAV_ESTIMATOR_TYPE_MOCAP = 6
 _ONE_G = 9.80665
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 _F32_MAX = 3.4e38
+_INT16_MAX = 32767
+_MAV_BATTERY_FAULT_DEEP_DISCHARGE = 1
+_MAV_BATTERY_FAULT_CELL_FAIL = 4
 
 
 class HilCounters:
@@ -141,6 +152,13 @@ class HilLink:
         self.fault_events: list[dict] = []  # transitions not yet logged (the runner drains them)
         self._exact_sf = False              # faults act: the plant's own specific force, not the fast one
         self._applied = _ZERO4              # the command a faulted actuator link last let through
+        # the battery pack (battery.py): drained and reported at its own rate (battery_reported: a
+        # report went out in the last sample, for the runner's log)
+        self.pack = Pack(v.battery)
+        self._bat_period_us = max(1, int(round(1e6 / v.battery.report_hz)))
+        self._bat_due_us = 0
+        self._bat_t_us = 0
+        self.battery_reported = False
 
     # ------------------------------------------------------------------ outgoing
 
@@ -166,11 +184,33 @@ class HilLink:
         gt = sensors.ground_truth_due(t_us)
         self._counts.samples += 1
         try:
-            return self._encode(t_us, x, sf, hs, gps, gt)
+            out = self._encode(t_us, x, sf, hs, gps, gt)
         except (struct.error, OverflowError, ValueError):
             # a float beyond float32 range (a diverged state): clamp everything and send anyway
             self._counts.encode_fallback += 1
-            return self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+            out = self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+        if t_us >= self._bat_due_us:
+            return out + self._battery(t_us)
+        self.battery_reported = False
+        return out
+
+    def _battery(self, t_us: int) -> bytes:
+        """Drain the pack to t_us and pack its BATTERY_STATUS (hil.py's module doc)."""
+        pack = self.pack
+        shaft = self.plant.shaft_power
+        pack.update((t_us - self._bat_t_us) * 1e-6, shaft if math.isfinite(shaft) else 0.0)
+        self._bat_t_us = t_us
+        self._bat_due_us += self._bat_period_us
+        if self._bat_due_us <= t_us:
+            self._bat_due_us = t_us + self._bat_period_us
+        self.battery_reported = True
+        cells = [_clamp(v * 1000.0, 0, 65534) for v in pack.cell_voltages] + [65535] * (10 - pack.p.cells)
+        faults = (_MAV_BATTERY_FAULT_CELL_FAIL if pack.failed_cells else 0) | \
+            (_MAV_BATTERY_FAULT_DEEP_DISCHARGE if pack.charge <= 0.0 else 0)
+        return self.encoder.battery_status(
+            0, 1, 1, _INT16_MAX, cells, _clamp(pack.current_a * 100.0, -1, _INT16_MAX),
+            _clamp(pack.used_mah, -1, 2**31 - 1), _clamp(pack.energy_j / 100.0, -1, 2**31 - 1),
+            _clamp(pack.remaining * 100.0, 0, 100), 0, 0, (0, 0, 0, 0), 0, faults)
 
     def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool) -> bytes:
         enc = self.encoder
@@ -308,6 +348,7 @@ class HilLink:
             self._applied = self.omega_wire if self.armed else _ZERO4
         self.actuator_link = actuator
         sch.released_frames.clear()         # what a cleared delay still held is dropped: it is stale
+        sch.battery.apply(self.pack)
         self._exact_sf = bool(sch.active)
 
     # ------------------------------------------------------------------ stats

@@ -47,7 +47,7 @@ as ``step_us`` (work between the reply's arrival and the sample's send, pacing e
 ``log_us``.
 
 The log (plant.mcap, simulated time): TruthRecorder's /plant/truth and /plant/wrench at
-``log_rate_hz`` (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
+``log_rate_hz``, /plant/battery at each BATTERY_STATUS sent (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
 disarmed, auto, bad_controls, timeout, stop from here), metadata ``plant`` (scenario, vehicle,
 seed, transport, lockstep, speed, command line, ...), ``sensors`` (the effective sensor config)
@@ -342,6 +342,8 @@ class Runner:
                                 "controls: previous command kept (further ones only counted)")
                 self._bad_seen = bad
         t_us = plant.step_count * hil.dt_us
+        if hil.battery_reported and self.rec is not None:
+            self.rec.battery(t_us * 1e-6, hil.pack)
         x = plant.state
         self._judge(t_us * 1e-6, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
         changed = plant.held != self._held or plant.on_ground != self._ground

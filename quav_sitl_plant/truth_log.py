@@ -4,6 +4,9 @@
   /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body) with the
                   faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
                   torque [N m] body): the disturbance the wrench estimator sees is f_ext, tau_ext plus that
+  /plant/battery  the pack at each BATTERY_STATUS it sends (battery.report_hz): terminal voltage [V],
+                  load current [A], remaining (what it reports, 0..1), charge (by charge counted), used
+                  [mAh], energy [J], live cells
   /plant/events   release, wrench on, touchdown, lift-off (free-form)
   /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect
 """
@@ -14,6 +17,8 @@ from quav_telemetry import LogWriter
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
           "deficit_thrust": "float", "deficit_torque": 3}
+BATTERY = {"t": "float", "voltage_v": "float", "current_a": "float", "remaining": "float", "charge": "float",
+           "used_mah": "float", "energy_j": "float", "live_cells": "int"}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
 
 
@@ -22,6 +27,9 @@ class TruthRecorder:
         self.log = log
         self.truth = log.channel("/plant/truth", TRUTH, description="ground truth state")
         self.wrench = log.channel("/plant/wrench", WRENCH, description="forces and torques on the vehicle")
+        self.pack = log.channel("/plant/battery", BATTERY, description="the battery pack, as reported",
+                                units={"t": "s", "voltage_v": "V", "current_a": "A", "used_mah": "mAh",
+                                       "energy_j": "J"})
         # Foxglove / Lichtblick: the 3D panel draws this pose inside the z-up world of /tf
         self.pose = log.pose_channel("/plant/pose", description="ground-truth pose (foxglove.PoseInFrame, NED)")
         log.frame_transform(0.0)
@@ -45,6 +53,10 @@ class TruthRecorder:
                 released = plant.release_time
                 self.event(t if released is None else released, "release")
             self._held = plant.held
+
+    def battery(self, t: float, pack) -> None:
+        self.pack.write(t, (t, pack.voltage_v, pack.current_a, pack.remaining, pack.charge, pack.used_mah,
+                            pack.energy_j, pack.live_cells))
 
     def event(self, t: float, kind: str, **detail) -> None:
         self.log.event("/plant/events", t, {"kind": kind, **detail})

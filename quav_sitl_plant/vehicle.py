@@ -18,6 +18,8 @@ from typing import Any, Mapping
 
 from quav_config import ConfigError, Field, apply_overrides, load_toml, parse
 
+from .battery import BatteryParams
+
 __all__ = ["VehicleParams", "load_vehicle", "vehicle_from_table", "DEFAULT_VEHICLE_FILE", "INERTIA_SETS"]
 
 #: the two inertia sets every vehicle file must provide (further named sets are allowed)
@@ -43,6 +45,16 @@ VEHICLE_SCHEMA = {
                            doc="N/(m/s)^2, body x, y, z: times |airspeed| * airspeed"),
     },
     "inertia": Field("table", doc="named inertia sets, each {ixx, iyy, izz} in kg m^2"),
+    "battery": {
+        "cells": Field("int", 4, lo=1, hi=10, doc="cells in series (BATTERY_STATUS.voltages has 10)"),
+        "capacity_mah": Field("float", 5000.0, lo=1.0, hi=1e6, doc="mAh"),
+        "v_full": Field("float", 4.2, lo=0.1, hi=10.0, doc="V per cell, charged"),
+        "v_empty": Field("float", 3.5, lo=0.0, hi=10.0, doc="V per cell, empty"),
+        "resistance_ohm": Field("float", 0.02, lo=1e-6, hi=10.0, doc="ohm, pack internal resistance"),
+        "efficiency": Field("float", 0.7, lo=0.01, hi=1.0, doc="shaft power / electrical power"),
+        "idle_w": Field("float", 2.0, lo=0.0, hi=1e4, doc="W, avionics"),
+        "report_hz": Field("float", 10.0, lo=0.1, hi=1000.0, doc="Hz, BATTERY_STATUS over the HIL link"),
+    },
 }
 
 _INERTIA_SCHEMA = {
@@ -87,7 +99,8 @@ class VehicleParams:
     [N/(m/s)] and drag_quadratic [N/(m/s)^2], body axes, the drag model a wind fault acts through
     (faults/wind.py: the paper's model has none, so the plant applies it only with wind);
     inertia_set: the name of the inertia set the values came from (for logs; "custom" if built
-    by hand). Invalid values raise ConfigError (a ValueError).
+    by hand); battery: the pack (battery.py, the file's ``[battery]``). Invalid values raise
+    ConfigError (a ValueError).
     """
 
     mass: float
@@ -104,6 +117,7 @@ class VehicleParams:
     drag_linear: tuple[float, float, float] = (0.0, 0.0, 0.0)
     drag_quadratic: tuple[float, float, float] = (0.0, 0.0, 0.0)
     inertia_set: str = "custom"
+    battery: BatteryParams = BatteryParams()
 
     def __post_init__(self) -> None:
         _check_params({f.name: getattr(self, f.name) for f in fields(self)}, "VehicleParams")
@@ -135,7 +149,9 @@ class VehicleParams:
 
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of every field (for logging the effective configuration)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["battery"] = self.battery.as_dict()
+        return out
 
 
 def vehicle_from_table(data: Mapping[str, Any], source: str = "", *, inertia: str | None = None,
@@ -191,6 +207,10 @@ def vehicle_from_table(data: Mapping[str, Any], source: str = "", *, inertia: st
     values = {k: top[k] for k in ("mass", "g", "c_t", "c_q", "arm", "omega_min", "omega_max", "motor_tau")}
     values.update(parsed_sets[chosen])
     values["drag_linear"], values["drag_quadratic"] = top["drag"]["linear"], top["drag"]["quadratic"]
+    bat = top["battery"]
+    if not bat["v_full"] > bat["v_empty"]:
+        raise fail(ConfigError(source, "battery.v_full", f"must exceed battery.v_empty ({bat['v_empty']!r})"))
+    values["battery"] = BatteryParams(**bat)
     try:
         _check_params(values, source)
     except ConfigError as exc:

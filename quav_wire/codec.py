@@ -1,7 +1,7 @@
 """Lean MAVLink 2 codec for the simulator-link hot path.
 
 Messages (common.xml): HEARTBEAT (0), HIL_ACTUATOR_CONTROLS (93), HIL_SENSOR (107), HIL_GPS (113),
-HIL_STATE_QUATERNION (115), ODOMETRY (331). Byte-for-byte compatible with pymavlink 2.4.x
+HIL_STATE_QUATERNION (115), BATTERY_STATUS (147: the plant's pack, a few times a second), ODOMETRY (331). Byte-for-byte compatible with pymavlink 2.4.x
 (MAVLINK20=1, dialect common); the tests check both directions.
 
 Layout rules implemented here (MAVLink 2 serialization):
@@ -82,6 +82,7 @@ MSG_ID_HIL_ACTUATOR_CONTROLS = 93
 MSG_ID_HIL_SENSOR = 107
 MSG_ID_HIL_GPS = 113
 MSG_ID_HIL_STATE_QUATERNION = 115
+MSG_ID_BATTERY_STATUS = 147
 MSG_ID_ODOMETRY = 331
 
 #: CRC_EXTRA per message id (common.xml); re-derived from the field lists below at import.
@@ -91,6 +92,7 @@ CRC_EXTRA: dict[int, int] = {
     MSG_ID_HIL_SENSOR: 108,
     MSG_ID_HIL_GPS: 124,
     MSG_ID_HIL_STATE_QUATERNION: 4,
+    MSG_ID_BATTERY_STATUS: 154,
     MSG_ID_ODOMETRY: 91,
 }
 
@@ -134,6 +136,14 @@ _DEFS: dict[int, tuple[str, tuple[tuple[str, str, int, bool], ...]]] = {
         ("vx", "int16_t", 0, False), ("vy", "int16_t", 0, False), ("vz", "int16_t", 0, False),
         ("ind_airspeed", "uint16_t", 0, False), ("true_airspeed", "uint16_t", 0, False),
         ("xacc", "int16_t", 0, False), ("yacc", "int16_t", 0, False), ("zacc", "int16_t", 0, False))),
+    MSG_ID_BATTERY_STATUS: ("BATTERY_STATUS", (
+        ("id", "uint8_t", 0, False), ("battery_function", "uint8_t", 0, False), ("type", "uint8_t", 0, False),
+        ("temperature", "int16_t", 0, False), ("voltages", "uint16_t", 10, False),
+        ("current_battery", "int16_t", 0, False), ("current_consumed", "int32_t", 0, False),
+        ("energy_consumed", "int32_t", 0, False), ("battery_remaining", "int8_t", 0, False),
+        ("time_remaining", "int32_t", 0, True), ("charge_state", "uint8_t", 0, True),
+        ("voltages_ext", "uint16_t", 4, True), ("mode", "uint8_t", 0, True),
+        ("fault_bitmask", "uint32_t", 0, True))),
     MSG_ID_ODOMETRY: ("ODOMETRY", (
         ("time_usec", "uint64_t", 0, False), ("frame_id", "uint8_t", 0, False),
         ("child_frame_id", "uint8_t", 0, False),
@@ -275,6 +285,23 @@ class HilStateQuaternion(NamedTuple):
     zacc: int
 
 
+class BatteryStatus(NamedTuple):
+    id: int
+    battery_function: int
+    type: int
+    temperature: int
+    voltages: tuple[int, ...]               # 10, mV
+    current_battery: int                    # cA
+    current_consumed: int                   # mAh
+    energy_consumed: int                    # hJ
+    battery_remaining: int                  # %
+    time_remaining: int = 0
+    charge_state: int = 0
+    voltages_ext: tuple[int, ...] = (0, 0, 0, 0)
+    mode: int = 0
+    fault_bitmask: int = 0
+
+
 class Odometry(NamedTuple):
     time_usec: int
     frame_id: int
@@ -302,6 +329,7 @@ RECORDS: dict[int, type] = {
     MSG_ID_HIL_SENSOR: HilSensor,
     MSG_ID_HIL_GPS: HilGps,
     MSG_ID_HIL_STATE_QUATERNION: HilStateQuaternion,
+    MSG_ID_BATTERY_STATUS: BatteryStatus,
     MSG_ID_ODOMETRY: Odometry,
 }
 MSG_ID_OF: dict[type, int] = {cls: mid for mid, cls in RECORDS.items()}
@@ -380,6 +408,7 @@ _S_HS = LAYOUTS[MSG_ID_HIL_SENSOR].struct
 _S_GPS = LAYOUTS[MSG_ID_HIL_GPS].struct
 _S_HSQ = LAYOUTS[MSG_ID_HIL_STATE_QUATERNION].struct
 _S_ODO = LAYOUTS[MSG_ID_ODOMETRY].struct
+_S_BAT = LAYOUTS[MSG_ID_BATTERY_STATUS].struct
 _ZERO16 = (0.0,) * 16
 
 
@@ -440,6 +469,7 @@ decode_hil_sensor: Callable[[bytes], HilSensor] = _make_decoder(MSG_ID_HIL_SENSO
 decode_hil_gps: Callable[[bytes], HilGps] = _make_decoder(MSG_ID_HIL_GPS)
 decode_hil_state_quaternion: Callable[[bytes], HilStateQuaternion] = _make_decoder(MSG_ID_HIL_STATE_QUATERNION)
 decode_odometry: Callable[[bytes], Odometry] = _make_decoder(MSG_ID_ODOMETRY)
+decode_battery_status: Callable[[bytes], BatteryStatus] = _make_decoder(MSG_ID_BATTERY_STATUS)
 
 DECODERS: dict[int, Callable[[bytes], Any]] = {
     MSG_ID_HEARTBEAT: decode_heartbeat,
@@ -448,6 +478,7 @@ DECODERS: dict[int, Callable[[bytes], Any]] = {
     MSG_ID_HIL_GPS: decode_hil_gps,
     MSG_ID_HIL_STATE_QUATERNION: decode_hil_state_quaternion,
     MSG_ID_ODOMETRY: decode_odometry,
+    MSG_ID_BATTERY_STATUS: decode_battery_status,
 }
 
 
@@ -548,6 +579,17 @@ class Encoder:
             time_usec, x, y, z, qw, qx, qy, qz, vx, vy, vz, rollspeed, pitchspeed, yawspeed,
             *pose_covariance, *velocity_covariance, frame_id, child_frame_id, reset_counter,
             estimator_type, quality))
+
+    def battery_status(self, id: int, battery_function: int, type: int, temperature: int,
+                       voltages: Sequence[int], current_battery: int, current_consumed: int,
+                       energy_consumed: int, battery_remaining: int, time_remaining: int = 0,
+                       charge_state: int = 0, voltages_ext: Sequence[int] = (0, 0, 0, 0), mode: int = 0,
+                       fault_bitmask: int = 0) -> bytes:
+        if len(voltages) != 10 or len(voltages_ext) != 4:
+            raise ValueError("BATTERY_STATUS carries 10 voltages and 4 voltages_ext")
+        return self._frame(147, 0, b"\x9a", _S_BAT.pack(
+            current_consumed, energy_consumed, temperature, *voltages, current_battery, id, battery_function,
+            type, battery_remaining, time_remaining, charge_state, *voltages_ext, mode, fault_bitmask))
 
 
 # --------------------------------------------------------------------------------------------

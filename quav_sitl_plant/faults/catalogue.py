@@ -31,6 +31,12 @@ GPS only (target ``gps``)
     gps_fix_loss      no fix (fix_type 0, position flagged invalid)
     gps_jump          offset_ned [m]: the reported position jumps
     gps_degrade       fix_type 0..6 and satellites, as reported
+battery (target ``battery``; the pack of quav_sitl_plant/battery.py)
+    battery_capacity_loss  loss in [0, 0.99]: the usable capacity x (1 - loss), the charge used kept
+    battery_cell_fail      cells >= 1: that many cells fail at 0 V (the pack's voltage and resistance
+                           scale with the live ones; its monitor reads empty)
+    battery_drain          factor in [1, 1e5]: the charge leaves that many times faster than the load
+                           draws it (an internal leak; the current sensor still sees the load)
 HIL link (target ``sensor``: plant -> autopilot, ``actuator``: autopilot -> plant)
     link_delay        samples >= 1
     link_drop         p in [0, 1]
@@ -54,6 +60,7 @@ ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
 SENSORS = ("accel", "gyro", "mag", "baro", "gps", "odometry")
 LINK_DIRECTIONS = ("sensor", "actuator")
 BODY = ("body",)
+BATTERY = ("battery",)
 MAX_DELAY_SAMPLES = 1000
 MAX_FORCE_N = 1e3
 MAX_TORQUE_NM = 1e2
@@ -111,6 +118,11 @@ KINDS: Mapping[str, Kind] = _kinds(
     Kind("gps_jump", "gps", ("gps",), {"offset_ned": Field("floats", length=3, lo=-1e5, hi=1e5, doc="m")}),
     Kind("gps_degrade", "gps", ("gps",), {"fix_type": Field("int", 3, lo=0, hi=6),
                                           "satellites": Field("int", 10, lo=0, hi=255)}),
+    Kind("battery_capacity_loss", "battery", BATTERY, {"loss": Field("float", lo=0.0, hi=0.99,
+                                                                      doc="fraction of capacity lost")}),
+    Kind("battery_cell_fail", "battery", BATTERY, {"cells": Field("int", 1, lo=1, hi=16, doc="cells failed")}),
+    Kind("battery_drain", "battery", BATTERY, {"factor": Field("float", lo=1.0, hi=1e5,
+                                                               doc="times the load's drain")}),
     Kind("link_delay", "link", LINK_DIRECTIONS, {"samples": _SAMPLES}),
     Kind("link_drop", "link", LINK_DIRECTIONS, {"p": _P}),
     Kind("link_duplicate", "link", LINK_DIRECTIONS, {"p": _P}),

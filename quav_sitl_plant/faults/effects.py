@@ -5,6 +5,9 @@ several faults multiply); ``command(i, omega_cmd, omega_now)`` is the speed the 
 off, the stuck speed, at most frac x omega_max); ``lag`` a motor time constant that replaces the vehicle
 file's (None: unchanged).
 
+BatteryFaults: what the battery faults do to the pack (battery.Pack.set_faults): capacities multiply,
+failed cells add up, drain factors multiply.
+
 WrenchFaults: the sum of the step, ramp and sine wrenches at a time, world force [N] and body torque
 [N m], and the payload (mass and where it sits); wind is its own object (wind.py) because its drag
 depends on the vehicle's motion.
@@ -101,3 +104,21 @@ class WrenchFaults:
         mx, my, mz = self.com_moment
         gx, gy, gz = gravity_body
         return (my * gz - mz * gy, mz * gx - mx * gz, mx * gy - my * gx)
+
+
+class BatteryFaults:
+    __slots__ = ("capacity_factor", "failed_cells", "drain_factor")
+
+    def __init__(self, faults: list[Fault] = ()):
+        self.capacity_factor, self.failed_cells, self.drain_factor = 1.0, 0, 1.0
+        for f in faults:
+            p = f.params
+            if f.kind == "battery_capacity_loss":
+                self.capacity_factor *= 1.0 - p["loss"]
+            elif f.kind == "battery_cell_fail":
+                self.failed_cells += p["cells"]
+            elif f.kind == "battery_drain":
+                self.drain_factor *= p["factor"]
+
+    def apply(self, pack) -> None:
+        pack.set_faults(self.capacity_factor, self.failed_cells, self.drain_factor)

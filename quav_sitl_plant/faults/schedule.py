@@ -2,7 +2,7 @@
 
 The plant calls `advance(t, release_t, rotor_speeds)` once per step, before it integrates: faults whose
 onset has come are switched on, those whose duration has run out are switched off, and the effects the
-plant reads (`rotor`, `wrench`, `wind`, `sensors`, `links`) are rebuilt only when something changed.
+plant reads (`rotor`, `wrench`, `wind`, `battery`, `sensors`, `links`) are rebuilt only when something changed.
 Every transition is an event (`drain_events`) stamped with the plant time of the step it takes effect
 on, for /plant/faults.
 
@@ -18,7 +18,7 @@ from typing import Sequence
 
 from .catalogue import Fault, FaultError
 from .channels import LinkChannel, SensorChannel
-from .effects import RotorFaults, WrenchFaults
+from .effects import BatteryFaults, RotorFaults, WrenchFaults
 from .wind import Wind
 
 MAX_FAULTS = 64           # pending + active: a bound on what a request can make the plant carry
@@ -43,6 +43,7 @@ class FaultSchedule:
         self.rotor = RotorFaults()
         self.wrench = WrenchFaults([])
         self.wind: Wind | None = None
+        self.battery = BatteryFaults()
         self.sensors: dict[str, SensorChannel] = {}
         self.links: dict[str, LinkChannel] = {}
         self.released_frames: dict[str, list] = {}   # frames a cleared link fault still held, by direction
@@ -137,7 +138,7 @@ class FaultSchedule:
     def _rebuild(self) -> None:
         """Effects from the active set (on a change only: the step reads them as plain attributes)."""
         self.version += 1
-        rotor, wrench, wind = [], [], None
+        rotor, wrench, wind, battery = [], [], None, []
         sensors: dict[str, SensorChannel] = {}
         links: dict[str, LinkChannel] = {}
         for a in self.active.values():
@@ -149,7 +150,10 @@ class FaultSchedule:
                 wind = a
             elif g == "wrench":
                 wrench.append((f, a.t_on))
+            elif g == "battery":
+                battery.append(f)
         self.rotor = RotorFaults.from_faults(rotor)
+        self.battery = BatteryFaults(battery)
         self.wrench = WrenchFaults(wrench)
         if wind is None:
             self.wind = None

@@ -16,6 +16,7 @@ MINIMAL = {
     "sensor_noise": {"sigma": 0.1}, "sensor_bias": {"bias": [1, 2, 3]}, "sensor_drift": {"rate": [0, 0, 1]},
     "sensor_delay": {"samples": 3}, "gps_jump": {"offset_ned": [10, 0, 0]}, "link_delay": {"samples": 2},
     "link_drop": {"p": 0.5}, "link_duplicate": {"p": 0.5}, "link_reorder": {"p": 0.5},
+    "battery_capacity_loss": {"loss": 0.5}, "battery_drain": {"factor": 10.0},
 }
 
 
