@@ -1,10 +1,11 @@
 """Rotor failure detection and isolation from the wrench residual, over a matrix of failures, offline.
 
 Each run flies the paper mission in process (gcs_tools.offline, default gain profile, estimator fed
-back) with one rotor losing a fraction of its effectiveness at `--onset` s, and runs the detector
-(quav_autopilot/estimation/rotor_fault.py) on the estimator's f_hat / tau_hat every control step. It
-reports the rotor named, the loss estimated and the detection time after the onset; then the runs that
-must raise no alarm: S1-S5 and wind. Scored on the truth: the peak |plant - reference| after the onset.
+back) with one rotor losing a fraction of its effectiveness at `--onset` s, and runs the detector as the
+vehicle does (quav_autopilot/runtime/rotor_fdi.py: estimation/rotor_fault.py on the estimator's f_hat /
+tau_hat at the controller's fault_detection.rate_hz, 100 Hz). It reports the rotor named, the loss
+estimated and the detection time after the onset; then the runs that must raise no alarm: S1-S5, wind
+and the payload drop (S8). Scored on the truth: the peak |plant - reference| after the onset.
 
     python benchmarks/rotor_fdi_matrix.py                      # rotors 1-4 x loss 0.3 0.5 0.8 1.0, onset 10 s
     python benchmarks/rotor_fdi_matrix.py --rotors 2 --losses 0.5 --after 3
@@ -16,13 +17,13 @@ import dataclasses
 import math
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gcs_tools.offline import build_run, fly  # noqa: E402
 from quav_autopilot.control.config import load_profile  # noqa: E402
-from quav_autopilot.estimation.rotor_fault import RotorFaultDetector  # noqa: E402
 from quav_sitl_plant.faults import parse_fault  # noqa: E402
 from quav_sitl_plant.scenario import load_scenario  # noqa: E402
 
@@ -30,23 +31,17 @@ WIND = {"kind": "wind", "params": {"mean_ned": [5.0, 0.0, 0.0], "gust_sigma": 2.
 
 
 def _fly(scenario, faults, duration, profile, onset):
-    sc = dataclasses.replace(load_scenario(scenario), faults=tuple(parse_fault(f) for f in faults))
+    base = load_scenario(scenario)      # its own faults kept (S8's payload drop), the run's added
+    sc = dataclasses.replace(base, faults=base.faults + tuple(parse_fault(f) for f in faults))
     run = build_run(sc, controller_overrides={**load_profile(profile), "estimator.feedback": True})
-    cfg = run.controller_cfg
-    det = RotorFaultDetector(cfg.c_t, cfg.c_q, cfg.arm)
-    seen = {"peak": 0.0, "first": None}
+    seen = {"peak": 0.0}
 
     def hook(t, s, ref, ctrl, plant):
-        est = ctrl.estimator
-        d = det.update(t, est.f_hat, est.tau_hat, ctrl.eta, ctrl.omega_cmd)
-        if d is not None and seen["first"] is None:
-            seen["first"] = d
         if t >= onset:
-            x = plant.position
-            err = math.dist(x, ref.p)
-            seen["peak"] = max(seen["peak"], err)
-    summary = fly(run, duration=duration, on_step=hook)
-    return seen["first"], seen["peak"], summary["outcome"]["name"]
+            seen["peak"] = max(seen["peak"], math.dist(plant.position, ref.p))
+    summary = fly(run, duration=duration, on_step=hook, fdi=True)
+    d = summary["rotor_failure"]
+    return (None if d is None else SimpleNamespace(**d)), seen["peak"], summary["outcome"]["name"]
 
 
 def main(argv=None) -> int:
@@ -75,7 +70,7 @@ def main(argv=None) -> int:
             print(f"{r:>5} {k:>5.2f} | {named:>5} {est:>9} {after:>10} | {peak:>14.3e} {outcome}")
     if not args.no_clean:
         print("no-alarm runs (whole mission):")
-        for name, scenario, faults in [(s, s, []) for s in ("S1", "S2", "S3", "S4", "S5")] + [("wind", "S1", [WIND])]:
+        for name, scenario, faults in [(s, s, []) for s in ("S1", "S2", "S3", "S4", "S5", "S8")] + [("wind", "S1", [WIND])]:
             d, peak, outcome = _fly(scenario, faults, None, args.profile, 0.0)
             print(f"  {name:>5}: {'no alarm' if d is None else f'ALARM rotor {d.rotor} at {d.t:.3f} s'}"
                   f"  (outcome {outcome})")

@@ -8,6 +8,11 @@ Physical faults of the scenario's timeline (rotors, wrenches, wind, payload: qua
 act on the plant as in the plant process; sensor and link faults need the two-process SITL (here the
 controller reads the plant's state directly).
 
+With ``fdi=True`` (`quav-sitl offline` sets it) the vehicle's rotor failure detection runs as in the
+autopilot (quav_autopilot/runtime/rotor_fdi.py, the controller's [fault_detection], at its rate) and the
+summary's "rotor_failure" is its diagnosis (None: no alarm); of its actions only "continue" (the
+estimator fed back) exists here, the others need the supervisor.
+
 The plant's state is the truth here: an OutcomeMonitor (quav_config.outcomes) judges it every step
 against the mission's reference, and the run ends at the first outcome that trips (lost, over-speed,
 non-finite, ground impact); the summary's "outcome" says which, or "completed".
@@ -20,8 +25,8 @@ from typing import Any, Callable, Mapping
 
 from quav_config.outcomes import OutcomeMonitor, RunOutcome
 
-from quav_autopilot.api import (ControllerConfig, FlightController, Mission, TrackingStats, VehicleState,
-                                controller_config, paper_mission)
+from quav_autopilot.api import (ControllerConfig, FdiConfig, FlightController, Mission, RotorFdi, TrackingStats,
+                                VehicleState, controller_config, paper_mission)
 from quav_sitl_plant.dynamics import Plant
 from quav_sitl_plant.faults import FaultSchedule
 from quav_sitl_plant.faults.apply import PlantFaults
@@ -58,7 +63,7 @@ def build_run(scenario: str | Scenario = "S1", inertia: str = "as-simulated",
 StepHook = Callable[[float, VehicleState, Any, FlightController, Plant], None]
 
 
-def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None = None) -> dict:
+def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None = None, fdi: bool = False) -> dict:
     """Fly the run's mission; returns the summary (see quav_autopilot.telemetry.tracking_stats)."""
     cfg, mission = run.controller_cfg, run.mission
     dt = cfg.dt
@@ -77,6 +82,9 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
     judge, judge_cmd = monitor.step, monitor.command
     physical = [f for f in run.scenario.faults if f.group in ("rotor", "wrench")]
     faults = PlantFaults(FaultSchedule(physical, seed=run.seed, dt=plant.dt), run.vehicle) if physical else None
+    fdi_cfg = FdiConfig.of(cfg.raw["fault_detection"]) if fdi else None
+    detector = RotorFdi(fdi_cfg, cfg.c_t, cfg.c_q, cfg.arm) if fdi_cfg is not None and fdi_cfg.enabled else None
+    found = None
     k = 0
     for k in range(steps):
         t = k * dt
@@ -92,6 +100,10 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
         stats.add(t, outer.error, outer.error_rate, inner.error, ctrl.thrust, ctrl.omega_cmd)
         if on_step is not None:
             on_step(t, s, ref, ctrl, plant)
+        if detector is not None and found is None:
+            found = detector.step(t, ctrl)
+            if found is not None and fdi_cfg.action == 1:
+                ctrl.feedback = True
         if delay is not None:
             delay.append(omega)
             omega = delay.popleft()
@@ -107,6 +119,10 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
     out.update(stats.result())
     out["actuation_delay_steps"] = run.actuation_delay
     out["outcome"] = outcome.as_dict()
+    if fdi:
+        out["rotor_failure"] = None if found is None else {
+            "rotor": found.rotor, "loss": found.loss, "t": found.t,
+            "action": {0: "announce", 1: "continue", 2: "land", 3: "terminate"}[fdi_cfg.action]}
     return out
 
 

@@ -30,9 +30,9 @@ def cmd_offline(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     if args.out:
         with record_to(args.out, run) as hook:
-            summary = fly(run, args.duration, on_step=hook)
+            summary = fly(run, args.duration, on_step=hook, fdi=True)
     else:
-        summary = fly(run, args.duration)
+        summary = fly(run, args.duration, fdi=True)
     summary["wall_s"] = round(time.perf_counter() - started, 3)
     if args.json:
         print(json.dumps(summary))

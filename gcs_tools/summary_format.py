@@ -25,6 +25,10 @@ def format_summary(s: dict) -> str:
         for name, ours, paper, ratio in rows:
             flag = "" if ratio <= 1.10 else "   <-- worse than the paper"
             lines.append(f"  {name:<20}{ours:12.3e}{paper:12.3e}{ratio:9.3f}{flag}")
+    if "rotor_failure" in s:
+        r = s["rotor_failure"]
+        lines.append("rotor failure detection: " + ("no alarm" if r is None else
+                     f"rotor {r['rotor']} named at {r['t']:.3f} s, loss {100 * r['loss']:.0f} %, action {r['action']}"))
     outcome = s.get("outcome")
     if outcome:
         lines.append(f"outcome: {outcome['name']} (exit {outcome['exit_code']}): {outcome['message']}")

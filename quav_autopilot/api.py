@@ -5,7 +5,8 @@ is this list (``tests/unit/test_import_hygiene.py`` fails on any other import of
 ``gcs_tools``). It has four parts:
 
 * offline flight (one process, ``gcs_tools/offline.py``): the flight controller, its configuration and
-  gain profiles, the state it reads, the missions it flies, the run statistics and the control log;
+  gain profiles, the state it reads, the missions it flies, the run statistics, the control log and the
+  rotor failure detection;
 * missions on the wire (``gcs_tools/mission_files.py``, ``plan_files.py``, ``mission_client.py``): the
   item record, its validation and conversion to and from missions, and ``mission_items``, the module of
   MAVLink mission constants and message conversions;
@@ -33,6 +34,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "quav_autopilot.guidance.mission": ("MIN_DURATION", "load_mission"),
     "quav_autopilot.telemetry.tracking_stats": ("TrackingStats",),
     "quav_autopilot.telemetry.recorder": ("ControlRecorder",),
+    "quav_autopilot.runtime.rotor_fdi": ("FdiConfig", "RotorFdi"),
     # missions on the wire
     "quav_autopilot.link.mission_items": ("", "MissionItem", "MissionItemError", "position_scale"),
     "quav_autopilot.link.mission_encoding": (

@@ -9,10 +9,12 @@ integrates its step.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from enum import Enum
 
-from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
+from quav_wire import (MSG_ID_BATTERY_STATUS, MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION,
+                       MSG_ID_ODOMETRY)
 from quav_wire import Encoder, FrameParser, decode
 from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 
@@ -27,12 +29,13 @@ from .link.mission_encoding import mission_from_items
 from .link.modes import MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
+from .runtime.battery_failsafe import BatteryFailsafe, BatteryFailsafeConfig
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
-from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
-from .telemetry.battery import Battery
+from .runtime.rotor_fdi import ACTIONS as FDI_ACTIONS, FdiConfig, RotorFdi
+from .runtime.supervisor import Landed, Mode, Supervisor, SupervisorConfig
 from .telemetry.tracking_stats import TrackingStats
 from .vehicle import Vehicle
 
@@ -95,7 +98,11 @@ class Autopilot:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
         self._logged_plan = None        # the manoeuvre whose path is in the log
-        self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
+        # the plant's pack, as its BATTERY_STATUS reports it (payload kept on the hot path, read after it)
+        self._battery_payload: bytes | None = None
+        self.battery_failsafe = BatteryFailsafe(BatteryFailsafeConfig.of(cfg.battery))
+        self.fdi: RotorFdi | None = None    # rotor failure detection (runtime/rotor_fdi.py), when enabled
+        self._fdi_config(ctrl_cfg)
         self.calibration = CalibrationService(set_params=self._set_params_persisted, say=self.supervisor.text,
                                               armed=self._armed, attitude=self._attitude, config=cfg.imu,
                                               g=ctrl_cfg.g)
@@ -105,7 +112,6 @@ class Autopilot:
         self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
                                log_events=log is not None)
         self.vehicle.publish_imu_offsets(self.imu_offsets)
-        self.vehicle.publish_battery(BatteryReading.of(self.battery))
         self._aux_due = 0.0
 
     # ------------------------------------------------------------------ what the services are given
@@ -172,6 +178,8 @@ class Autopilot:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
+            elif mid == MSG_ID_BATTERY_STATUS:
+                self._battery_payload = frame.payload
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -294,6 +302,8 @@ class Autopilot:
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
+            if self.fdi is not None:
+                self.fdi.restart()
         self._ctrl_state_t = s.t
         self.holds.stepped()
         try:
@@ -362,14 +372,18 @@ class Autopilot:
         if now >= self._aux_due:           # telemetry-only records, at the GCS side's 250 Hz
             self._aux_due = now + GCS_PERIOD_US / 1e6
             c = self.controller
-            self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
-                                self.ctrl_cfg.c_q)
-            vehicle.publish_battery(BatteryReading.of(self.battery))
             vehicle.publish_imu(self._last_imu)
             if self.ref is not None:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
                     c.tau_hat, self.supervisor.progress(now), True))
+        if self._battery_payload is not None:
+            self._battery(now)
+        fdi = self.fdi
+        if fdi is not None and self.running_control and self.supervisor.armed:
+            d = fdi.step(now, self.controller)
+            if d is not None:
+                self._rotor_failure(now, d)
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
@@ -383,6 +397,68 @@ class Autopilot:
         if self.recorder is not None and plan is not None and plan is not self._logged_plan:
             self._logged_plan = plan
             self.recorder.record_path(now, plan)
+
+    # ------------------------------------------------------------------ battery and rotor failures
+
+    def _flying(self) -> bool:
+        sup = self.supervisor
+        return sup.armed and sup.landed not in (Landed.ON_GROUND, Landed.UNDEFINED) and self.state is not None
+
+    def _battery(self, now: float) -> None:
+        """The plant's BATTERY_STATUS: published for the GCS side, judged by the battery failsafe."""
+        payload, self._battery_payload = self._battery_payload, None
+        rec = decode(MSG_ID_BATTERY_STATUS, payload)
+        fs = self.battery_failsafe
+        d = fs.update(rec.battery_remaining / 100.0) if rec.battery_remaining >= 0 else None
+        self.vehicle.publish_battery(BatteryReading.from_status(rec, fs.level.charge_state))
+        if d is None:
+            return
+        sup = self.supervisor
+        flying = self._flying()
+        sup.text(d.text, d.severity)
+        taken = None
+        if flying and d.action == "land" and sup.mode != Mode.LAND:
+            taken = sup.land(now, self.state)[1]
+        elif flying and d.action == "rtl" and sup.mode not in (Mode.RTL, Mode.LAND):
+            taken = sup.rtl(now, self.state)[1]
+        if self.log is not None:
+            self.log.event("/autopilot/events", now, {"kind": "battery", "level": d.level.name,
+                                                      "remaining": rec.battery_remaining / 100.0,
+                                                      "action": d.action, "taken": taken})
+
+    def _rotor_failure(self, now: float, d) -> None:
+        """A rotor failure diagnosed: announce it and answer it as FD_ROTOR_ACT says (runtime/rotor_fdi.py)."""
+        sup = self.supervisor
+        action = FDI_ACTIONS.get(self.fdi.cfg.action)
+        flying = self._flying()
+        sup.text(RotorFdi.announcement(d), 2)
+        taken = None
+        if flying and action == "continue":
+            taken = "estimator fed back"
+            if not self.controller.feedback:
+                why = self.param_service.set_local({"EST_FEEDBACK": 1}, now)
+                taken = taken if why is None else f"refused: {why}"
+            sup.text(f"rotor failure: continuing, {taken}", 4)
+        elif flying and action == "land":
+            taken = sup.land(now, self.state)[1] if sup.mode != Mode.LAND else "landing"
+        elif flying and action == "terminate":
+            sup.disarm(now, force=True)          # the geofence's termination path
+            sup.text("rotor failure: flight termination, motors off", 2)
+            taken = "terminated"
+        if self.log is not None:
+            self.log.event("/autopilot/events", now, {"kind": "rotor_failure", "rotor": d.rotor, "loss": d.loss,
+                                                      "misfit": d.misfit, "t_detected": d.t, "action": action,
+                                                      "taken": taken})
+
+    def _fdi_config(self, ctrl_cfg: ControllerConfig) -> None:
+        """FD_ROTOR_EN / FD_ROTOR_ACT from the controller's [fault_detection]; a diagnosis made is kept."""
+        fc = FdiConfig.of(ctrl_cfg.raw["fault_detection"])
+        if not fc.enabled:
+            self.fdi = None
+        elif self.fdi is None:
+            self.fdi = RotorFdi(fc, ctrl_cfg.c_t, ctrl_cfg.c_q, ctrl_cfg.arm)
+        else:
+            self.fdi.cfg = fc
 
     def attach_gcs(self, gcs) -> None:
         """The GCS side the runner serves (a GcsLink over `self.vehicle`)."""
@@ -407,13 +483,16 @@ class Autopilot:
                 if cfg.control_hz != self.ctrl_cfg.control_hz:
                     self.control_group = RateGroup("control", cfg.control_hz)
             self.ctrl_cfg = cfg
+            self._fdi_config(cfg)
         else:
             from dataclasses import fields, replace
             new_cfg = self._autopilot_config(self.params.raw("autopilot"))
             sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
-            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu,
+                               battery=new_cfg.battery)
+            self.battery_failsafe.cfg = BatteryFailsafeConfig.of(new_cfg.battery)
             self.calibration.config = new_cfg.imu
             self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
             self.vehicle.publish_imu_offsets(self.imu_offsets)
@@ -461,6 +540,9 @@ class Autopilot:
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
+            "battery_level": self.battery_failsafe.level.name,
+            "rotor_failure": None if self.fdi is None or self.fdi.diagnosis is None else dataclasses.asdict(self.fdi.diagnosis),
+            "fdi_updates": 0 if self.fdi is None else self.fdi.updates,
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "jumps": self.sync.jumps, "rebases": self.sync.rebases,
                 "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),

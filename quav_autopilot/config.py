@@ -1,7 +1,7 @@
 """The autopilot process's configuration (package data autopilot.toml), with instance offsets."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, Mapping
 
@@ -46,6 +46,13 @@ SCHEMA = {
         "accel_cal_s": Field("float", 2.0, lo=0.1, hi=60.0),
     },
     "log": {"rate_hz": Field("float", 1000.0, lo=0.0, hi=10000.0)},
+    "battery": {        # runtime/battery_failsafe.py
+        "low_thr": Field("float", 0.15, lo=0.0, hi=1.0, doc="BAT_LOW_THR: remaining charge, low"),
+        "crit_thr": Field("float", 0.07, lo=0.0, hi=1.0, doc="BAT_CRIT_THR: remaining charge, critical"),
+        "emergen_thr": Field("float", 0.05, lo=0.0, hi=1.0, doc="BAT_EMERGEN_THR: remaining charge, emergency"),
+        "low_bat_act": Field("int", 0, lo=0, hi=3, doc="COM_LOW_BAT_ACT: 0 warning, 2 land, 3 RTL at critical "
+                                                       "and land at emergency"),
+    },
 }
 
 
@@ -70,6 +77,7 @@ class AutopilotConfig:
     instance: int
     imu: Mapping[str, Any]
     raw: Mapping[str, Any]
+    battery: Mapping[str, Any] = field(default_factory=dict)
 
 
 def _remotes(value: Any, source: str) -> tuple[tuple[str, int], ...]:
@@ -106,5 +114,5 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         silence_timeout_s=c["hil"]["silence_timeout_s"], position_smoothing=c["hil"]["position_smoothing"],
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
         gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
-        log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw,
+        log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw, battery=c["battery"],
     )

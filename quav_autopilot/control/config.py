@@ -70,6 +70,13 @@ SCHEMA = {
         "anti_windup": Field("bool", default=True,
                              doc="freeze the ISMC integrals an unreachable demand would wind up"),
     },
+    "fault_detection": {     # runtime/rotor_fdi.py: read from the raw table by the autopilot
+        "enabled": Field("bool", default=True, doc="run the rotor failure detector in flight"),
+        "action": Field("int", default=0, lo=0, hi=3,
+                        doc="on a rotor failure: 0 announce, 1 continue with the estimator fed back, 2 land, "
+                            "3 terminate"),
+        "rate_hz": Field("float", default=100.0, lo=10.0, hi=10000.0, doc="Hz of vehicle time"),
+    },
 }
 
 

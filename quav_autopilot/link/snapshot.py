@@ -37,7 +37,9 @@ class ControlOutputs(NamedTuple):
 
 
 class BatteryReading(NamedTuple):
-    """The simulated battery's state (telemetry.battery.Battery) at one instant."""
+    """The plant's pack as its last BATTERY_STATUS over the HIL link reported it (voltage [V], current [A],
+    remaining 0..1 or -1 unknown, charge used [mAh], energy [J], cell count and each cell [mV], its fault
+    bits) and the battery failsafe's MAV_BATTERY_CHARGE_STATE (runtime/battery_failsafe.py)."""
 
     voltage_v: float
     current_a: float
@@ -45,10 +47,17 @@ class BatteryReading(NamedTuple):
     used_mah: float
     energy_j: float
     cells: int
+    cell_mv: tuple = ()
+    charge_state: int = 0
+    fault_bitmask: int = 0
 
     @classmethod
-    def of(cls, b) -> BatteryReading:
-        return cls(b.voltage_v, b.current_a, b.remaining, b.used_mah, b.energy_j, b.cfg.cells)
+    def from_status(cls, m, charge_state: int = 0) -> BatteryReading:
+        """From a quav_wire BatteryStatus record (unused cells are 65535)."""
+        cells = tuple(v for v in m.voltages if v != 65535)
+        return cls(sum(cells) / 1000.0, m.current_battery / 100.0, m.battery_remaining / 100.0,
+                   float(m.current_consumed), m.energy_consumed * 100.0, len(cells), cells, charge_state,
+                   m.fault_bitmask)
 
 
 class ImuOffsets(NamedTuple):

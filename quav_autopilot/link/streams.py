@@ -140,7 +140,7 @@ def sys_status(mav, now: float, snap: Snapshot, link):
     b = snap.battery
     volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
         clamp_int(b.voltage_v * 1000.0, 0, UINT16_MAX - 1), clamp_int(b.current_a * 100.0, -1, 32767),
-        clamp_int(100.0 * b.remaining, 0, 100))
+        clamp_int(100.0 * b.remaining, -1, 100))
     return mav.sys_status_encode(present, enabled, health, 0, volt, amps, left,
                                  min(link.drop_rate(), 10000), min(link.bad_packets, UINT16_MAX), 0, 0, 0, 0)
 
@@ -262,12 +262,12 @@ def battery_status(mav, now: float, snap: Snapshot, link):
     b = snap.battery
     if b is None:
         return None
-    cells = [clamp_int(b.voltage_v / b.cells * 1000.0, 0, 65534)] * b.cells + [65535] * (10 - b.cells)
-    remaining = clamp_int(100.0 * b.remaining, 0, 100)
+    n = min(b.cells, 10)
+    cells = [clamp_int(v, 0, 65534) for v in b.cell_mv[:n]] + [65535] * (10 - n)
+    remaining = clamp_int(100.0 * b.remaining, -1, 100)
     return mav.battery_status_encode(0, 1, 1, 32767, cells, clamp_int(b.current_a * 100.0, -1, 32767),
                                      clamp_int(b.used_mah, -1, INT32[1]), clamp_int(b.energy_j / 100.0, -1, INT32[1]),
-                                     remaining, 0, 1 if remaining > 30 else (2 if remaining > 15 else 3),
-                                     [0, 0, 0, 0], 0, 0)
+                                     remaining, 0, b.charge_state, [0, 0, 0, 0], 0, b.fault_bitmask & 0xFFFFFFFF)
 
 
 def altitude(mav, now: float, snap: Snapshot, link):

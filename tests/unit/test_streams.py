@@ -1,4 +1,4 @@
-"""The extra telemetry streams (link/streams.py) and the simulated battery, through GcsLink."""
+"""The extra telemetry streams (link/streams.py) and the plant's battery as the vehicle reports it, through GcsLink."""
 import math
 import os
 
@@ -12,7 +12,7 @@ from quav_autopilot.link.gcs import GcsLink
 from quav_autopilot.link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from quav_autopilot.vehicle import Vehicle
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig
-from quav_autopilot.telemetry.battery import Battery, BatteryConfig
+from quav_wire.codec import BatteryStatus
 
 HOME = (47.397742, 8.545594, 488.0)
 
@@ -61,25 +61,20 @@ def test_controller_streams_need_its_outputs():
     assert one(link, "VFR_HUD").throttle == 50
 
 
-def test_battery_drains_with_rotor_power_and_reports_it():
-    c_q = 7.5e-7
-    hover = (250.0,) * 4                       # ~47 W of shaft power
-    b = Battery(BatteryConfig())
-    b.update(0.0, hover, c_q)
-    for k in range(1, 601):                    # 10 minutes in 1 s steps
-        b.update(float(k), hover, c_q)
-    power = 4 * c_q * 250.0 ** 3 / 0.7 + 2.0
-    assert b.voltage_v * b.current_a == pytest.approx(power, rel=1e-6)
-    assert b.used_mah == pytest.approx(b.current_a * 600 / 3.6, rel=0.02)
-    assert 0.8 < b.remaining < 0.9 and 14.0 < b.voltage_v < 16.8
-    assert b.energy_j == pytest.approx(power * 600, rel=1e-3)
+def test_the_plants_battery_status_is_reported_as_it_came_with_the_failsafes_charge_state():
+    # what the plant sent (three live cells of four: one failed at 0 V), the failsafe at CRITICAL
+    rec = BatteryStatus(0, 1, 1, 32767, (3700, 3710, 3690, 0) + (65535,) * 6, 321, 1234, 5678, 6,
+                        fault_bitmask=4)
+    b = BatteryReading.from_status(rec, charge_state=3)
+    assert b.voltage_v == pytest.approx(11.1) and b.cells == 4 and b.remaining == pytest.approx(0.06)
     link = link_with_state()
-    link.orders.publish_battery(BatteryReading.of(b))
+    link.orders.publish_battery(b)
     st = one(link, "BATTERY_STATUS")
-    assert st.battery_remaining == round(100 * b.remaining) and st.voltages[0] == round(b.voltage_v / 4 * 1000)
-    assert st.voltages[4] == 65535 and st.current_consumed == round(b.used_mah)
+    assert list(st.voltages) == [3700, 3710, 3690, 0] + [65535] * 6
+    assert (st.current_battery, st.current_consumed, st.energy_consumed) == (321, 1234, 5678)
+    assert (st.battery_remaining, st.charge_state, st.fault_bitmask) == (6, 3, 4)
     sys_status = one(link, "SYS_STATUS")
-    assert sys_status.voltage_battery == round(b.voltage_v * 1000) and sys_status.battery_remaining == st.battery_remaining
+    assert (sys_status.voltage_battery, sys_status.current_battery, sys_status.battery_remaining) == (11100, 321, 6)
 
 
 def test_highres_imu_is_off_by_default_and_reports_the_calibrated_sample():

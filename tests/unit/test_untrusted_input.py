@@ -188,7 +188,7 @@ from quav_autopilot.link.gcs import GcsLink  # noqa: E402
 from quav_autopilot.link.snapshot import BatteryReading, ControlOutputs  # noqa: E402
 from quav_autopilot.vehicle import Vehicle  # noqa: E402
 from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig  # noqa: E402
-from quav_autopilot.telemetry.battery import Battery  # noqa: E402
+from quav_wire.codec import BatteryStatus  # noqa: E402
 
 GCS = (255, 190)
 MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_GET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 510, 512
@@ -234,7 +234,8 @@ def test_every_message_packs_at_any_time_the_clock_can_show(now):
     s = VehicleState(now, (1e5, -1e5, 1e5), (1e5, -1e5, 1e5), (1.0, 0.0, 0.0, 0.0), (1e5, 1e5, 1e5))
     rig.sup.observe(s)
     rig.vehicle.publish_state(s)
-    rig.vehicle.publish_battery(BatteryReading.of(Battery()))
+    rig.vehicle.publish_battery(BatteryReading.from_status(BatteryStatus(0, 1, 1, 32767, (4200,) * 4 + (65535,) * 6,
+                                                                         300, 0, 0, 100)))
     rig.vehicle.publish_control(ControlOutputs((0.5,) * 4, 10.0, 20.0, (0.0, 0.0, 0.0), (-1e5, 1e5, -1e5), (1e5,) * 3,
                                                (0.0,) * 3, (0.0,) * 3, (now, now, 1.0), True))
     (ts,) = [m for m in rig.send(rig.g.timesync_encode(0, 123)) if m.get_type() == "TIMESYNC"]    # answered
