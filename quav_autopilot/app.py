@@ -380,7 +380,7 @@ class Autopilot:
         if self._battery_payload is not None:
             self._battery(now)
         fdi = self.fdi
-        if fdi is not None and self.running_control and self.supervisor.armed:
+        if fdi is not None and now >= fdi.due - 1e-9 and self.running_control and self.supervisor.armed:
             d = fdi.step(now, self.controller)
             if d is not None:
                 self._rotor_failure(now, d)

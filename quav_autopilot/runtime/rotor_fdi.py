@@ -43,7 +43,7 @@ class RotorFdi:
         self.cfg = cfg
         self.detector = RotorFaultDetector(c_t, c_q, arm)
         self._period = 1.0 / cfg.rate_hz
-        self._due = float("-inf")
+        self.due = float("-inf")        # vehicle time of the next update (the owner may check it first)
         self.updates = 0
 
     @property
@@ -51,9 +51,12 @@ class RotorFdi:
         return self.detector.diagnosis
 
     def step(self, t: float, controller) -> RotorDiagnosis | None:
-        if t < self._due - 1e-9 or self.detector.diagnosis is not None:
+        if t < self.due - 1e-9:
             return None
-        self._due = t + self._period if t >= self._due + self._period else self._due + self._period
+        if self.detector.diagnosis is not None:      # latched: nothing more to do this run
+            self.due = float("inf")
+            return None
+        self.due = t + self._period if t >= self.due + self._period else self.due + self._period
         self.updates += 1
         est = controller.estimator
         return self.detector.update(t, est.f_hat, est.tau_hat, controller.eta, controller.omega_cmd)
@@ -64,7 +67,7 @@ class RotorFdi:
         d = self.detector.diagnosis
         self.detector.reset()
         self.detector.diagnosis = d
-        self._due = float("-inf")
+        self.due = float("-inf")
 
     @staticmethod
     def announcement(d: RotorDiagnosis) -> str:
