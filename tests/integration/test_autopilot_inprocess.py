@@ -269,6 +269,7 @@ def test_paper_mission_in_process_matches_the_offline_loop(scenario):
     assert sim.resends == 0 and sim.ap.source_stats.accepted == sim.steps
     assert sim.ap.parser.stats.bad_crc == sim.ap.parser.stats.truncated == sim.ap.parser.stats.garbage_bytes == 0
     assert ours["samples"] == pytest.approx(PAPER.duration * 1000, abs=2)
+    assert st["rotor_failure"] is None and st["fdi_updates"] > 100 * (PAPER.duration - 1)   # on, and silent
     ref = offline_summary(scenario)
     rows, compared = compare_peaks(ours, ref)
     table = "\n".join(f"{q:28s} ours {a:.3e} offline {b:.3e} ({d:+.2%})" for q, a, b, d in rows)
@@ -323,6 +324,9 @@ def test_ground_start_takes_off_flies_lands_and_disarms():
     summary = sim.ap.mission_summary()
     assert summary["duration_s"] == pytest.approx(t_end - t0, abs=0.01)
     assert max(summary["peak"]["pos"]) < 1e-4 and max(summary["peak"]["att"]) < 1e-3, summary["peak"]
+    # the rotor failure detector ran through the take-off, the mission and the landing, and stayed silent
+    st = sim.ap.stats_dict()
+    assert st["rotor_failure"] is None and st["fdi_updates"] > 100 * PAPER.duration
 
 
 # ---------------------------------------------------------------------------------------- bad input
