@@ -38,7 +38,7 @@ from .mavlink_ids import (MAV_AUTOPILOT_PX4, MAV_STATE_ACTIVE, MAV_STATE_BOOT, M
                           MSG_GPS_RAW_INT, MSG_HEARTBEAT, MSG_HIGHRES_IMU, MSG_HOME_POSITION,
                           MSG_LOCAL_POSITION_NED, MSG_MISSION_CURRENT, MSG_NAV_CONTROLLER_OUTPUT,
                           MSG_SERVO_OUTPUT_RAW, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_TIMESYNC, MSG_VFR_HUD,
-                          ESTIMATE_BITS, SENSOR_GEOFENCE, UINT16_MAX, message_id)
+                          ESTIMATE_BITS, SENSOR_BATTERY, SENSOR_GEOFENCE, UINT16_MAX, message_id)
 from .snapshot import Snapshot
 
 #: Default telemetry rates [Hz] by message id (0: off until requested).
@@ -138,6 +138,12 @@ def sys_status(mav, now: float, snap: Snapshot, link):
     if st.fence_breach is None:
         health |= SENSOR_GEOFENCE
     b = snap.battery
+    # the battery: present and enabled once the plant reports a pack, unhealthy from CRITICAL on
+    if b is not None:
+        present |= SENSOR_BATTERY
+        enabled |= SENSOR_BATTERY
+        if b.charge_state < 3:
+            health |= SENSOR_BATTERY
     volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
         clamp_int(b.voltage_v * 1000.0, 0, UINT16_MAX - 1), clamp_int(b.current_a * 100.0, -1, 32767),
         clamp_int(100.0 * b.remaining, -1, 100))

@@ -75,6 +75,10 @@ def test_the_plants_battery_status_is_reported_as_it_came_with_the_failsafes_cha
     assert (st.battery_remaining, st.charge_state, st.fault_bitmask) == (6, 3, 4)
     sys_status = one(link, "SYS_STATUS")
     assert (sys_status.voltage_battery, sys_status.current_battery, sys_status.battery_remaining) == (11100, 321, 6)
+    bit = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    assert sys_status.onboard_control_sensors_present & bit and not sys_status.onboard_control_sensors_health & bit
+    link.orders.publish_battery(b._replace(charge_state=2))                  # LOW: still healthy
+    assert one(link, "SYS_STATUS").onboard_control_sensors_health & bit
 
 
 def test_highres_imu_is_off_by_default_and_reports_the_calibrated_sample():
