@@ -15,8 +15,10 @@ per nominal cell (PX4's battery estimator fuses the same two), so a failed cell 
 Faults (faults/catalogue.py, group "battery"): ``capacity_factor`` (1 - loss: the usable capacity
 shrinks, the charge used is kept), ``failed_cells`` (cells at 0 V, the pack's resistance scales with
 the live ones), ``drain_factor`` (the charge leaves that many times faster than the load draws it, as
-through an internal leak; the current sensor still sees the load). The rotors' available speed does
-not fall with the voltage: the plant's motors are ideal speed sources.
+through an internal leak; the current sensor still sees the load). By default the rotors' available speed does not
+fall with the voltage (the motors are ideal speed sources, as the paper's); with ``limits_speed`` the top
+speed is omega_max x V / (cells x v_full) at each report (a motor's no-load speed is KV x V), so a sagging
+or failed pack takes authority away.
 """
 from __future__ import annotations
 
@@ -33,11 +35,13 @@ class BatteryParams:
     efficiency: float = 0.7        # shaft power / electrical power
     idle_w: float = 2.0            # avionics
     report_hz: float = 10.0        # BATTERY_STATUS rate over the HIL link (and the drain's update rate)
+    limits_speed: bool = False     # the rotors' top speed follows the terminal voltage (off: ideal motors)
 
     def as_dict(self) -> dict:
         return {"cells": self.cells, "capacity_mah": self.capacity_mah, "v_full": self.v_full,
                 "v_empty": self.v_empty, "resistance_ohm": self.resistance_ohm,
-                "efficiency": self.efficiency, "idle_w": self.idle_w, "report_hz": self.report_hz}
+                "efficiency": self.efficiency, "idle_w": self.idle_w, "report_hz": self.report_hz,
+                "limits_speed": self.limits_speed}
 
 
 class Pack:
@@ -96,6 +100,12 @@ class Pack:
         live = self.live_cells
         v = self.voltage_v / live if live else 0.0
         return (v,) * live + (0.0,) * (self.p.cells - live)
+
+    @property
+    def speed_fraction(self) -> float:
+        """Terminal voltage over the full pack's: the fraction of omega_max the motors can reach."""
+        p = self.p
+        return min(1.0, max(0.0, self.voltage_v / (p.cells * p.v_full)))
 
     def update(self, dt: float, shaft_w: float) -> None:
         """Drain over dt [s] at the rotors' shaft power shaft_w [W]."""

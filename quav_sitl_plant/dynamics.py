@@ -344,6 +344,12 @@ class Plant:
         self._ah4 = tuple(math.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0 for tau in taus)
         self._lag = any(tau > 0.0 for tau in taus)
 
+    def set_speed_limit(self, omega: float) -> None:
+        """The rotors' top speed [rad/s] from the next step on, within [omega_min, omega_max] (a pack
+        whose voltage limits the motors: battery.py)."""
+        v = self.vehicle
+        self._hi = min(v.omega_max, max(v.omega_min, float(omega)))
+
     def set_fault_wrench(self, force_world: Sequence[float] = (0.0, 0.0, 0.0),
                          torque_body: Sequence[float] = (0.0, 0.0, 0.0), extra_mass: float = 0.0) -> None:
         """Fault wrenches from the next step on, held until set again: an extra world force [N] and

@@ -37,7 +37,8 @@ datagram per step, frames concatenated in this order):
                      consumed [mAh] and energy [hJ] drawn, battery_remaining [%] as the pack's monitor
                      reads it, charge_state 0 (the autopilot judges the levels), fault_bitmask
                      CELL_FAIL / DEEP_DISCHARGE. The pack drains over the time since the last report at
-                     the rotors' shaft power of the step it is sent on.
+                     the rotors' shaft power of the step it is sent on (with battery.limits_speed, the
+                     rotors' top speed follows its voltage from then on).
 
 Incoming (any compid; frames whose sysid is not the autopilot's are dropped):
 
@@ -200,6 +201,8 @@ class HilLink:
         shaft = self.plant.shaft_power
         pack.update((t_us - self._bat_t_us) * 1e-6, shaft if math.isfinite(shaft) else 0.0)
         self._bat_t_us = t_us
+        if pack.p.limits_speed:
+            self.plant.set_speed_limit(self._omega_max * pack.speed_fraction)
         self._bat_due_us += self._bat_period_us
         if self._bat_due_us <= t_us:
             self._bat_due_us = t_us + self._bat_period_us

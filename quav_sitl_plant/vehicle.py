@@ -54,6 +54,7 @@ VEHICLE_SCHEMA = {
         "efficiency": Field("float", 0.7, lo=0.01, hi=1.0, doc="shaft power / electrical power"),
         "idle_w": Field("float", 2.0, lo=0.0, hi=1e4, doc="W, avionics"),
         "report_hz": Field("float", 10.0, lo=0.1, hi=1000.0, doc="Hz, BATTERY_STATUS over the HIL link"),
+        "limits_speed": Field("bool", False, doc="the rotors' top speed follows the pack's voltage"),
     },
 }
 

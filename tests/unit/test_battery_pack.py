@@ -1,5 +1,7 @@
 """The battery pack in the plant (quav_sitl_plant/battery.py), its fault kinds, and its BATTERY_STATUS over
 the HIL link (quav_sitl_plant/hil.py)."""
+import dataclasses
+
 import pytest
 
 from quav_sitl_plant.battery import BatteryParams, Pack
@@ -103,3 +105,20 @@ def test_the_plant_reports_its_pack_at_10_hz_and_a_fault_reaches_it_through_the_
     t, m = reps[3]                                  # the first report after the cell failed
     assert m.voltages[3] == 0 and m.fault_bitmask & 4 and m.battery_remaining == 0
     assert sum(m.voltages[:3]) / 1000.0 < 0.76 * pack_v
+
+
+def test_a_vehicle_file_may_make_the_rotors_top_speed_follow_the_packs_voltage():
+    base = load_vehicle()
+    for limits in (False, True):
+        v = base.replaced(battery=dataclasses.replace(base.battery, limits_speed=limits))
+        plant = Plant(v, 0.001, position=(0.0, 0.0, -2.0), held=True)
+        link = HilLink(plant)
+        link.feed(link.encoder.hil_actuator_controls(0, (1.0,) * 4, 128, 0))     # armed, full command
+        sch = FaultSchedule([parse_fault({"kind": "battery_cell_fail", "onset_s": 0.05, "from_release": False})])
+        link.attach_faults(PlantFaults(sch, v))
+        _reports(link, 301)
+        top = max(plant.rotor_speeds)
+        if limits:      # three cells of four, sagging under the full-speed current
+            assert top == pytest.approx(v.omega_max * link.pack.voltage_v / 16.8, rel=1e-9) and top < 0.75 * v.omega_max
+        else:
+            assert top == v.omega_max
