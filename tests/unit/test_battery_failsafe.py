@@ -3,11 +3,13 @@ Autopilot: the plant's BATTERY_STATUS in, STATUSTEXT, the failsafe's charge stat
 import dataclasses
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from quav_autopilot.app import Autopilot
 from quav_autopilot.config import autopilot_config
 from quav_autopilot.control.config import controller_config
 from quav_autopilot.estimation.state import VehicleState
+from quav_autopilot.link.gcs import GcsLink
 from quav_autopilot.runtime.battery_failsafe import BatteryFailsafe, BatteryFailsafeConfig, BatteryLevel
 from quav_autopilot.runtime.supervisor import Mode
 from quav_wire.codec import Encoder
@@ -109,3 +111,12 @@ def test_com_low_bat_act_is_a_live_parameter():
     assert ap.battery_failsafe.cfg == BatteryFailsafeConfig(0.15, 0.2, 0.05, 2)
     feed_battery(ap, 18)
     assert ap.supervisor.mode == Mode.LAND
+
+
+@pytest.mark.parametrize("pct", [127, -1, -128])
+def test_an_out_of_range_or_unknown_remaining_changes_no_level_and_is_sent_clamped(pct):
+    ap = flying_autopilot({"low_bat_act": 2})
+    feed_battery(ap, pct)
+    assert ap.battery_failsafe.level == BatteryLevel.NONE and ap.supervisor.mode == Mode.HOLD
+    st = GcsLink(ap.vehicle).message(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0)
+    assert st.battery_remaining == (100 if pct > 100 else -1)
