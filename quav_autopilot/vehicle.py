@@ -15,7 +15,7 @@ from .guidance.geofence import Geofence
 from .link.fence_encoding import fence_from_items
 from .link.mavlink_ids import MAV_RESULT_UNSUPPORTED, MAV_SEVERITY_WARNING
 from .link.snapshot import (DEFAULT_HOME_LLA, BatteryReading, ControlOutputs, Home, ImuOffsets, Snapshot)
-from .runtime.supervisor import Event, Supervisor
+from .runtime.supervisor import Event, Result, Supervisor
 
 #: Events kept for a GCS side that does not take them (none attached): the oldest go first.
 GCS_EVENT_BACKLOG = 10_000
@@ -100,6 +100,10 @@ class Vehicle:
     # ------------------------------------------------------------------ orders (link.snapshot.Orders)
 
     def arm(self, now: float, force: bool) -> tuple[int, str]:
+        b = self.battery
+        if not force and not self.sup.armed and b is not None and b.charge_state >= 3:
+            # PX4's pre-arm check: no take-off on a pack at the battery failsafe's CRITICAL level or below
+            return Result.DENIED, f"pre-arm: battery {'critical' if b.charge_state == 3 else 'emergency'} ({100 * b.remaining:.0f} %)"
         return self.sup.arm(now, self.state, force=force)
 
     def disarm(self, now: float, force: bool) -> tuple[int, str]:

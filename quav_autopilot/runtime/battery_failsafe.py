@@ -13,7 +13,8 @@ CRITICAL and EMERGENCY critical) and answered by `action` (COM_LOW_BAT_ACT):
     1  PX4's former "return" value: as 3 (where we differ: PX4 no longer lists it)
 
 The action is taken only in flight (the owner, app.py, checks: armed and not on the ground) and not
-again when the vehicle already does it (a landing is not restarted by a later level).
+again when the vehicle already does it (a landing is not restarted by a later level). Arming is refused from
+CRITICAL on unless forced (vehicle.py, PX4's pre-arm check).
 """
 from __future__ import annotations
 

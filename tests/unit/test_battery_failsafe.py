@@ -120,3 +120,15 @@ def test_an_out_of_range_or_unknown_remaining_changes_no_level_and_is_sent_clamp
     assert ap.battery_failsafe.level == BatteryLevel.NONE and ap.supervisor.mode == Mode.HOLD
     st = GcsLink(ap.vehicle).message(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0)
     assert st.battery_remaining == (100 if pct > 100 else -1)
+
+
+def test_arming_is_refused_on_a_critical_pack_unless_forced():
+    ap = flying_autopilot()
+    ap.supervisor.disarm(1.0, force=True)
+    ap.state = VehicleState(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    ap.supervisor.observe(ap.state)              # at rest on the ground
+    feed_battery(ap, 14)                          # LOW: arming is allowed
+    assert ap.vehicle.arm(1.0, False)[0] == 0 and ap.supervisor.disarm(1.0)[0] == 0
+    feed_battery(ap, 6)
+    assert ap.vehicle.arm(1.0, False) == (2, "pre-arm: battery critical (6 %)") and not ap.supervisor.armed
+    assert ap.vehicle.arm(1.0, True)[0] == 0 and ap.supervisor.armed
