@@ -7,7 +7,7 @@ emergen_thr EMERGENCY. A level only rises (as PX4's warning does): a pack that r
 fault cleared, does not take a failsafe back. Each new level is said once (STATUSTEXT: LOW a warning,
 CRITICAL and EMERGENCY critical) and answered by `action` (COM_LOW_BAT_ACT):
 
-    0  warning only, at every level (PX4's default)
+    0  warning only, at every level (the default here)
     2  land at CRITICAL (and at EMERGENCY)
     3  return (RTL) at CRITICAL, land at EMERGENCY
     1  PX4's former "return" value: as 3 (where we differ: PX4 no longer lists it)

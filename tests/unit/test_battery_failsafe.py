@@ -95,7 +95,7 @@ def test_the_plants_pack_reaches_the_vehicle_and_com_low_bat_act_3_returns_then_
 
 
 def test_warning_only_by_default_and_no_action_on_the_ground():
-    ap = flying_autopilot()                                  # COM_LOW_BAT_ACT 0 (PX4's default)
+    ap = flying_autopilot()                                  # COM_LOW_BAT_ACT 0 (the default)
     feed_battery(ap, 3)
     assert ap.supervisor.mode == Mode.HOLD and texts(ap) == [("battery emergency: 3 % remaining", 2)]
     ap = flying_autopilot({"low_bat_act": 2})
