@@ -205,7 +205,17 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
             finished = (lambda: v.mission_complete() and not v.armed) if sc.start == "ground" else v.mission_complete
             if o.during_flight is not None:
                 o.during_flight(v, {"plant": plant.pid, "autopilot": ap.pid})
-            done = bool(v.wait(finished, timeout))
+            armed_seen = [False]
+
+            def ended() -> bool:
+                """The mission finished, or the vehicle disarmed after it was armed (a failsafe's landing or
+                termination, a GCS's disarm): it cannot finish the mission any more."""
+                if finished():
+                    return True
+                armed_seen[0] = armed_seen[0] or v.armed
+                return armed_seen[0] and not v.armed
+
+            done = bool(v.wait(ended, timeout)) and (finished() or bool(v.wait(finished, 0.5)))
             t_end = v.vehicle_time
             sim_s, wall_s = v.vehicle_time - sim_start, time.monotonic() - wall_start
             summary.update(sim_s=round(sim_s, 3), wall_s=round(wall_s, 3),
@@ -263,6 +273,13 @@ def _outcome(out: Path, sc, summary: dict, done_at: float | None, silent: str | 
                        (RunOutcome.COMPLETED, RunOutcome.STOPPED, RunOutcome.TIMEOUT) else None, lost)
     if tripped is not None:
         return tripped, check
+    taken = (summary.get("autopilot_stats") or {}).get("failsafes_taken") or []
+    if done_at is None and taken:
+        first = taken[0]
+        later = ", ".join(f"{f['name']} -> {f['action']}" for f in taken[1:])
+        more = f" (then {later})" if later else ""
+        return Outcome(RunOutcome.FAILSAFE, first["t"],
+                       f"failsafe: {first['name']} -> {first['action']} at {first['t']:.3f} s{more}"), check
     if plant is not None and plant.kind is RunOutcome.TIMEOUT:
         return plant, check
     if silent is not None:

@@ -504,6 +504,8 @@ class Autopilot:
             taken = sup.land(now, self.state)[1]
         elif flying and d.action == "rtl" and sup.mode not in (Mode.RTL, Mode.LAND):
             taken = sup.rtl(now, self.state)[1]
+        if taken is not None:
+            sup.failsafe_taken(now, "battery", d.action)
         if self.log is not None:
             self.log.event("/autopilot/events", now, {"kind": "battery", "level": d.level.name,
                                                       "remaining": rec.battery_remaining / 100.0,
@@ -527,6 +529,8 @@ class Autopilot:
         elif flying and action == "terminate":
             sup.terminate(now, "rotor failure")   # the one termination path (geofence, failsafes)
             taken = "terminated"
+        if action in ("land", "terminate") and taken is not None:
+            sup.failsafe_taken(now, "rotor_failure", action)
         if self.log is not None:
             self.log.event("/autopilot/events", now, {"kind": "rotor_failure", "rotor": d.rotor, "loss": d.loss,
                                                       "misfit": d.misfit, "t_detected": d.t, "action": action,
@@ -625,6 +629,7 @@ class Autopilot:
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
             "failure_injection": dict(self.failure.counts),
+            "failsafes_taken": list(self.supervisor.failsafes_taken),
             "battery_level": self.battery_failsafe.level.name,
             "rotor_failure": None if self.fdi is None or self.fdi.diagnosis is None else dataclasses.asdict(self.fdi.diagnosis),
             "fdi_updates": 0 if self.fdi is None else self.fdi.updates,

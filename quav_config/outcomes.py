@@ -29,7 +29,7 @@ __all__ = ["RunOutcome", "Outcome", "OutcomeLimits", "OutcomeMonitor", "OUTCOME_
 class RunOutcome(enum.Enum):
     """A run's outcome: (name, exit code, what it means). Exit 0 only for a completed run (and a run
     stopped by a signal, as before: stopping is what the caller asked for). Codes 1 and 2 stay the
-    tools' own (failure to run, bad usage); 8 is kept for "failsafe taken"."""
+    tools' own (failure to run, bad usage)."""
 
     COMPLETED = ("completed", 0, "the run ended as planned")
     STOPPED = ("stopped", 0, "stopped by a signal")
@@ -38,7 +38,7 @@ class RunOutcome(enum.Enum):
     OVER_SPEED = ("over-speed", 5, "a rotor stayed pinned at its top speed")
     NON_FINITE = ("non-finite", 6, "a state or command became NaN or infinite")
     GROUND_IMPACT = ("ground-impact", 7, "the vehicle hit the ground outside a landing")
-    # FAILSAFE = ("failsafe", 8, "the autopilot took a failsafe action"): to come
+    FAILSAFE = ("failsafe", 8, "the autopilot took a failsafe action and the mission was not finished")
 
     @property
     def label(self) -> str:

@@ -368,5 +368,7 @@ class Failsafes:
         """A STATUSTEXT (unless severity is None) and the "failsafe" event the log keeps."""
         if severity is not None:
             self.sup.text(text, severity)
+        if phase in ("entry", "imu_lost") and extra.get("action"):
+            self.sup.failsafe_taken(t, name, extra["action"])
         self.sup.events.append(Event("failsafe", {"name": name, "phase": phase, "t": t, "text": text,
                                                   **extra}))

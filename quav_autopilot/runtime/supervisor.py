@@ -145,6 +145,7 @@ class Supervisor:
         self._fence_due = -math.inf
         self.sensors = (0, 0)                   # (alive, lost) SYS_STATUS sensor bits (runtime/failsafe.py)
         self.failsafe: str | None = None        # the failsafe in force (runtime/failsafe.py sets it)
+        self.failsafes_taken: list[dict] = []   # every failsafe action taken in flight (the run's outcome)
 
     # ------------------------------------------------------------------ state input
 
@@ -245,6 +246,7 @@ class Supervisor:
         self.text(f"geofence breached: {why}", 2 if flying else 4)
         if not flying:
             return
+        self.failsafe_taken(s.t, "geofence", {2: "hold", 3: "rtl", 4: "terminate", 5: "land"}.get(action, "warn"))
         if action == 2 and self.mode != Mode.HOLD:
             self.hold(s.t, s)
         elif action == 3 and self.mode != Mode.RTL:
@@ -357,6 +359,16 @@ class Supervisor:
         self.events.append(Event("armed", False))
         self.text("disarmed")
         return Result.ACCEPTED, "disarmed"
+
+    MAX_FAILSAFES_KEPT = 32
+
+    def failsafe_taken(self, t: float, name: str, action: str) -> None:
+        """Record a failsafe action taken in flight (geofence, state or link loss, battery, rotor failure):
+        the orchestrator names a run that took one "failsafe" instead of calling it a timeout."""
+        if action in ("warn", "none", None):
+            return
+        if len(self.failsafes_taken) < self.MAX_FAILSAFES_KEPT:
+            self.failsafes_taken.append({"t": round(t, 6), "name": name, "action": action})
 
     def terminate(self, t: float, why: str) -> None:
         """Flight termination: motors off at once, in the air too (PX4's; the failsafes and GF_ACTION 4)."""

@@ -61,7 +61,9 @@ def test_a_rotor_loss_is_named_within_100_ms_and_a_draining_pack_returns_then_la
                                 out=str(tmp_path), free_ports=True, quiet=True, during_flight=during,
                                 autopilot_args=["--params", str(tmp_path / "p.params")], mission_timeout_s=0.2))
     assert landed == [True], s.get("outcome")
-    assert s["outcome"]["name"] == "timeout" and not s["completed"]        # not "mission complete"
+    # not "mission complete", not a timeout: the failsafe it took, named (then the landing at emergency)
+    assert s["outcome"]["name"] == "failsafe" and status == 8 and not s["completed"]
+    assert s["outcome"]["message"].startswith("failsafe: battery -> rtl at ") and "battery -> land" in s["outcome"]["message"]
     plant, ap = read_log(tmp_path / "plant.mcap"), read_log(tmp_path / "autopilot.mcap")
     faults = {m["id"] if m["id"] == "rotor" else m["kind"]: t for t, m in plant.messages("/plant/faults")
               if m["event"] == "injected"}

@@ -105,6 +105,9 @@ def test_gcs_link_loss_holds_and_a_lost_state_descends_level_to_the_ground(tmp_p
     # SUP_DESC_SPD 0.7 m/s: PX4's MPC_LAND_SPEED (a shorter flight than our 0.5)
     status, s = _fly(tmp_path, DESCENT, during, "COM_DL_LOSS_T 0.5\nNAV_DLL_ACT 1\nSUP_DESC_SPD 0.7\n")
     link, state, *rest = _failsafes(tmp_path)
+    # the run's outcome names the first failsafe taken (and the descent after it), exit 8
+    assert status == 8 and s["outcome"]["name"] == "failsafe" and not s["completed"]
+    assert s["outcome"]["message"].startswith("failsafe: gcs_link_loss -> hold at ") and "state_loss -> descend" in s["outcome"]["message"]
     # the GCS link: lost COM_DL_LOSS_T after the last heartbeat the vehicle heard, and it holds
     assert link["name"] == "gcs_link_loss" and link["action"] == "hold"
     assert 0.5 - 1e-9 < link["t"] - link["since"] <= 0.5 + CONTROL_PERIOD + 1e-9
@@ -145,6 +148,7 @@ def test_state_and_imu_lost_at_once_terminate_the_flight(tmp_path):
 
     status, s = _fly(tmp_path, NOTHING_LEFT, during, log_rate=1000.0)
     entry, = _failsafes(tmp_path)
+    assert status == 8 and s["outcome"]["message"].startswith("failsafe: state_loss -> terminate at ")
     onsets = _fault_onsets(tmp_path)
     assert len(onsets) == 3 and len(set(onsets)) == 1
     assert entry["action"] == "terminate" and STATE_TO - 1e-9 < entry["t"] - onsets[0] <= STATE_TO + CONTROL_PERIOD + 1e-9

@@ -39,7 +39,7 @@ def test_codes_names_and_room_for_more():
     codes = [o.code for o in RunOutcome if not o.ok]
     assert len(set(codes)) == len(codes) and 0 not in codes and 1 not in codes and 2 not in codes
     assert RunOutcome.TIMEOUT.code == 3                        # the plant's silence exit, as before
-    assert 8 not in codes                                      # kept for "failsafe taken"
+    assert RunOutcome.FAILSAFE.code == 8 and RunOutcome.FAILSAFE.label == "failsafe"
     for o in RunOutcome:
         assert RunOutcome.from_label(o.label) is o and o.text
     o = Outcome(RunOutcome.LOST, 1.5, "lost: x")
