@@ -15,9 +15,13 @@ injected.
     gps           sensor_off  sensor_stuck  random +-1000 m  jump 20 m north          20 samples
     vio (=odometry) sensor_off sensor_stuck random +-100    bias (1, 0, 0) m         20 samples
     motor         rotor_off   rotor_stuck   -                rotor_loss 0.5           -
+    battery       capacity -99 %  -         -                one cell failed          -
 
-SLOW (motor): motor_lag of 0.1 s. Everything else (SLOW and INTERMITTENT for sensors, battery, servo,
-RC, MAVLink signal, optical flow, distance sensor, airspeed, avoidance) is refused as unsupported.
+SLOW (motor): motor_lag of 0.1 s; SLOW (battery): the charge drains 100x faster than the load draws it.
+OFF (battery): battery_capacity_loss 0.99 (the pack as good as empty: the vehicle's battery failsafe
+answers); WRONG (battery): battery_cell_fail of one cell (its voltage reads low). Everything else (SLOW
+and INTERMITTENT for sensors, servo, RC, MAVLink signal, optical flow, distance sensor, airspeed,
+avoidance) is refused as unsupported.
 """
 from __future__ import annotations
 
@@ -31,6 +35,9 @@ SENSOR_UNITS = {
     mavlink.FAILURE_UNIT_SENSOR_GPS: "gps", mavlink.FAILURE_UNIT_SENSOR_VIO: "odometry",
 }
 MOTOR = mavlink.FAILURE_UNIT_SYSTEM_MOTOR
+BATTERY = mavlink.FAILURE_UNIT_SYSTEM_BATTERY
+BATTERY_OFF_LOSS = 0.99
+BATTERY_SLOW_FACTOR = 100.0
 GARBAGE_SCALE = {"gyro": 10.0, "accel": 100.0, "mag": 2.0, "baro": 100.0, "gps": 1000.0, "odometry": 100.0}
 WRONG_BIAS = {"gyro": [0.1, 0.0, 0.0], "accel": [1.0, 0.0, 0.0], "mag": [0.2, 0.0, 0.0],
               "baro": [-5.0, 0.0, 0.0], "odometry": [1.0, 0.0, 0.0]}
@@ -68,6 +75,10 @@ def translate(unit_code: float, type_code: float, instance: float) -> tuple[list
         if not 0 <= inst <= 4:
             raise FaultError("INJECT_FAILURE", "param3", f"the vehicle has motors 1-4 (0: all), not {inst}")
         targets = [(f"rotor{i}", "motor", i) for i in ((1, 2, 3, 4) if inst == 0 else (inst,))]
+    elif unit_i == BATTERY:
+        if inst not in (0, 1):
+            raise FaultError("INJECT_FAILURE", "param3", f"the vehicle has one battery (instance 0 or 1), not {inst}")
+        targets = [("battery", "battery", 1)]
     elif unit_i in UNIT_NAMES:
         raise Unsupported("INJECT_FAILURE", "param1", f"unit {UNIT_NAMES[unit_i]} is not simulated by this plant")
     else:
@@ -86,6 +97,10 @@ def _kind(unit: str, type_i: int) -> dict:
         table = {_T.FAILURE_TYPE_OFF: {"kind": "rotor_off"}, _T.FAILURE_TYPE_STUCK: {"kind": "rotor_stuck"},
                  _T.FAILURE_TYPE_WRONG: {"kind": "rotor_loss", "params": {"loss": MOTOR_WRONG_LOSS}},
                  _T.FAILURE_TYPE_SLOW: {"kind": "motor_lag", "params": {"tau_s": MOTOR_SLOW_TAU_S}}}
+    elif unit == "battery":
+        table = {_T.FAILURE_TYPE_OFF: {"kind": "battery_capacity_loss", "params": {"loss": BATTERY_OFF_LOSS}},
+                 _T.FAILURE_TYPE_WRONG: {"kind": "battery_cell_fail", "params": {"cells": 1}},
+                 _T.FAILURE_TYPE_SLOW: {"kind": "battery_drain", "params": {"factor": BATTERY_SLOW_FACTOR}}}
     else:
         wrong = ({"kind": "gps_jump", "params": {"offset_ned": [20.0, 0.0, 0.0]}} if unit == "gps" else
                  {"kind": "sensor_bias", "params": {"bias": WRONG_BIAS[unit]}})

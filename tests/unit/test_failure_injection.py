@@ -205,7 +205,7 @@ def test_a_sensor_command_changes_the_next_samples():
     ((MOTOR, OFF, 7), DENIED, "motors 1-4 (0: all), not 7"),
     ((57, OFF, 0), DENIED, "unknown failure unit 57"),
     ((GYRO, 99, 0), DENIED, "unknown failure type 99"),
-    ((BATTERY, OFF, 0), UNSUPPORTED, "SYSTEM_BATTERY is not simulated"),
+    ((BATTERY, m.FAILURE_TYPE_STUCK, 0), UNSUPPORTED, "STUCK of battery"),
     ((GYRO, INTERMITTENT, 0), UNSUPPORTED, "INTERMITTENT of gyro"),
     ((GYRO, OFF, 2), DENIED, "one gyro"),
 ])

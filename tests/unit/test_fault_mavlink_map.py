@@ -14,6 +14,9 @@ from quav_sitl_plant.faults.mavlink_map import Unsupported, translate
     (m.FAILURE_UNIT_SYSTEM_MOTOR, m.FAILURE_TYPE_OFF, 3, [("rotor_off", "rotor3")]),
     (m.FAILURE_UNIT_SYSTEM_MOTOR, m.FAILURE_TYPE_WRONG, 0, [("rotor_loss", f"rotor{i}") for i in (1, 2, 3, 4)]),
     (m.FAILURE_UNIT_SYSTEM_MOTOR, m.FAILURE_TYPE_SLOW, 2, [("motor_lag", "rotor2")]),
+    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_OFF, 0, [("battery_capacity_loss", "battery")]),
+    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_WRONG, 1, [("battery_cell_fail", "battery")]),
+    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_SLOW, 0, [("battery_drain", "battery")]),
 ])
 def test_a_supported_failure_becomes_named_faults(unit, type_, instance, expect):
     faults, clear = translate(unit, type_, instance)
@@ -28,7 +31,9 @@ def test_ok_clears_what_the_unit_was_given():
 
 
 @pytest.mark.parametrize("unit,type_,instance,exc,words", [
-    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_OFF, 0, Unsupported, "SYSTEM_BATTERY is not simulated"),
+    (m.FAILURE_UNIT_SYSTEM_SERVO, m.FAILURE_TYPE_OFF, 0, Unsupported, "SYSTEM_SERVO is not simulated"),
+    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_STUCK, 0, Unsupported, "STUCK of battery"),
+    (m.FAILURE_UNIT_SYSTEM_BATTERY, m.FAILURE_TYPE_OFF, 2, FaultError, "one battery"),
     (m.FAILURE_UNIT_SENSOR_GYRO, m.FAILURE_TYPE_INTERMITTENT, 0, Unsupported, "INTERMITTENT of gyro"),
     (m.FAILURE_UNIT_SYSTEM_MOTOR, m.FAILURE_TYPE_GARBAGE, 1, Unsupported, "GARBAGE of motor"),
     (m.FAILURE_UNIT_SYSTEM_MOTOR, m.FAILURE_TYPE_OFF, 5, FaultError, "motors 1-4"),

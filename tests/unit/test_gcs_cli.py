@@ -504,11 +504,13 @@ def test_fault_list_is_the_plants_mapping_table_offline(capsys):
     assert code == 0, err
     rows = [line.split()[:4] for line in out.splitlines()]
     assert ["motor", "off", "rotor_off", "on"] in rows and ["gps", "wrong", "gps_jump", "on"] in rows
-    assert "battery" not in out and "(loss 0.5)" in out and "(tau_s 0.1)" in out
+    assert ["battery", "off", "battery_capacity_loss", "on"] in rows and "servo" not in out
+    assert "(loss 0.5)" in out and "(tau_s 0.1)" in out
     code, out, _ = run(capsys, "fault", "list", "--all", "--json")
     table = {(r["unit"], r["type"]): r for r in json.loads(out)}
     assert table[("vio", "off")]["becomes"] == [{"kind": "sensor_off", "target": "odometry", "params": {}}]
-    assert table[("battery", "off")]["becomes"] is None and "not simulated" in table[("battery", "off")]["why"]
+    assert table[("servo", "off")]["becomes"] is None and "not simulated" in table[("servo", "off")]["why"]
+    assert table[("battery", "off")]["becomes"][0]["kind"] == "battery_capacity_loss"
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -533,8 +535,8 @@ def test_fault_inject_and_clear_show_the_vehicles_answer(capsys, vehicle):
     assert [f.id for f, _ in vehicle.faults.pending] == ["mavlink.motor.2"]
     code, _, err = gcs(capsys, vehicle, "fault", "inject", "motor", "off", "--instance", "7")
     assert code == 1 and "DENIED" in err and "motors 1-4 (0: all), not 7" in err
-    code, _, err = gcs(capsys, vehicle, "fault", "inject", "battery", "off")
-    assert code == 1 and "UNSUPPORTED" in err and "SYSTEM_BATTERY is not simulated" in err
+    code, _, err = gcs(capsys, vehicle, "fault", "inject", "servo", "off")
+    assert code == 1 and "UNSUPPORTED" in err and "SYSTEM_SERVO is not simulated" in err
     assert [f.id for f, _ in vehicle.faults.pending] == ["mavlink.motor.2"]     # refusals changed nothing
     code, out, err = gcs(capsys, vehicle, "fault", "clear", "motor", "--instance", "2")
     assert code == 0 and "motor cleared (instance 2): ACCEPTED" in out, err
