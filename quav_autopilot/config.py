@@ -1,7 +1,7 @@
 """The autopilot process's configuration (package data autopilot.toml), with instance offsets."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, Mapping
 
@@ -58,6 +58,13 @@ SCHEMA = {
         "enabled": Field("bool", False, doc="SYS_FAILURE_EN: accept MAV_CMD_INJECT_FAILURE"),
         "answer_timeout_s": Field("float", 0.5, lo=0.01, hi=60.0, doc="vehicle s to wait for the plant"),
     },
+    "battery": {        # runtime/battery_failsafe.py
+        "low_thr": Field("float", 0.15, lo=0.0, hi=1.0, doc="BAT_LOW_THR: remaining charge, low"),
+        "crit_thr": Field("float", 0.07, lo=0.0, hi=1.0, doc="BAT_CRIT_THR: remaining charge, critical"),
+        "emergen_thr": Field("float", 0.05, lo=0.0, hi=1.0, doc="BAT_EMERGEN_THR: remaining charge, emergency"),
+        "low_bat_act": Field("int", 0, lo=0, hi=3, doc="COM_LOW_BAT_ACT: 0 warning, 2 land, 3 RTL at critical "
+                                                       "and land at emergency"),
+    },
 }
 
 
@@ -84,6 +91,7 @@ class AutopilotConfig:
     raw: Mapping[str, Any]
     failure_injection: Mapping[str, Any] = None
     failsafe: Mapping[str, Any] | None = None
+    battery: Mapping[str, Any] = field(default_factory=dict)
 
 
 def _remotes(value: Any, source: str) -> tuple[tuple[str, int], ...]:
@@ -123,5 +131,5 @@ def autopilot_config(data: Mapping[str, Any] | None = None, source: str = "autop
         gcs_local_port=c["gcs"]["local_port"] + n if c["gcs"]["local_port"] else 0,
         gcs_remotes=remotes, home_lla=c["gcs"]["home_lla"], supervisor=c["supervisor"],
         log_rate_hz=c["log"]["rate_hz"], instance=n, imu=c["imu"], raw=raw,
-        failure_injection=c["failure_injection"], failsafe=c["failsafe"],
+        failure_injection=c["failure_injection"], failsafe=c["failsafe"], battery=c["battery"],
     )

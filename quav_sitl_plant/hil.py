@@ -31,6 +31,14 @@ datagram per step, frames concatenated in this order):
                      quaternion, body rates, lat/lon [degE7], alt [mm AMSL], vx/vy/vz [cm/s] NED,
                      ind/true airspeed = |v| [cm/s] (no wind), x/y/zacc [mG] = the ideal
                      accelerometer (body specific force, (0, 0, -1000) at rest).
+  BATTERY_STATUS (147)  the pack (battery.py), at the vehicle file's battery.report_hz (10 Hz),
+                     appended last: id 0, function ALL, type LIPO, temperature unknown (INT16_MAX),
+                     voltages = each cell [mV] (failed ones 0, unused 65535), current [cA] of the load,
+                     consumed [mAh] and energy [hJ] drawn, battery_remaining [%] as the pack's monitor
+                     reads it, charge_state 0 (the autopilot judges the levels), fault_bitmask
+                     CELL_FAIL / DEEP_DISCHARGE. The pack drains over the time since the last report at
+                     the rotors' shaft power of the step it is sent on (with battery.limits_speed, the
+                     rotors' top speed follows its voltage from then on).
 
 Incoming (frames whose sysid is not the autopilot's are dropped). Pairing: the first valid
 autopilot message (HEARTBEAT, HIL_ACTUATOR_CONTROLS or a COMMAND_LONG to this plant) pairs the link
@@ -79,6 +87,7 @@ from quav_wire.hil_commands import (CRC_EXTRA as _CMD_CRC, EXTRA_MESSAGES as _CM
                                     MSG_ID_COMMAND_LONG, MSG_ID_STATUSTEXT, pack_command_ack, pack_statustext,
                                     unpack_command_long)
 
+from .battery import Pack
 from .dynamics import Plant
 from .rotation import to_body
 from .sensors import SensorSuite, _clamp_int as _clamp, specific_force_body
@@ -94,6 +103,9 @@ MAV_ESTIMATOR_TYPE_MOCAP = 6
 _ONE_G = 9.80665
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 _F32_MAX = 3.4e38
+_INT16_MAX = 32767
+_MAV_BATTERY_FAULT_DEEP_DISCHARGE = 1
+_MAV_BATTERY_FAULT_CELL_FAIL = 4
 
 
 class HilCounters:
@@ -163,6 +175,13 @@ class HilLink:
         self.fault_commands = None          # faults.mavlink_commands.FaultCommands, made on the first command
         self.command_events: list[dict] = []   # what commands did, not yet logged (the runner drains them)
         self._answers: list[tuple[int, bytes]] = []   # (msgid, payload) for the next sample
+        # the battery pack (battery.py): drained and reported at its own rate (battery_reported: a
+        # report went out in the last sample, for the runner's log)
+        self.pack = Pack(v.battery)
+        self._bat_period_us = max(1, int(round(1e6 / v.battery.report_hz)))
+        self._bat_due_us = 0
+        self._bat_t_us = 0
+        self.battery_reported = False
 
     # ------------------------------------------------------------------ outgoing
 
@@ -195,6 +214,9 @@ class HilLink:
             out = self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
         if self._answers:                   # answers to the autopilot's commands ride with this sample
             out += self._answer_frames()
+        if t_us >= self._bat_due_us:
+            return out + self._battery(t_us)
+        self.battery_reported = False
         return out
 
     def _answer_frames(self) -> bytes:
@@ -202,6 +224,26 @@ class HilLink:
         out = b"".join(enc.frame(mid, payload, _CMD_CRC[mid]) for mid, payload in self._answers)
         self._answers = []
         return out
+
+    def _battery(self, t_us: int) -> bytes:
+        """Drain the pack to t_us and pack its BATTERY_STATUS (hil.py's module doc)."""
+        pack = self.pack
+        shaft = self.plant.shaft_power
+        pack.update((t_us - self._bat_t_us) * 1e-6, shaft if math.isfinite(shaft) else 0.0)
+        self._bat_t_us = t_us
+        if pack.p.limits_speed:
+            self.plant.set_speed_limit(self._omega_max * pack.speed_fraction)
+        self._bat_due_us += self._bat_period_us
+        if self._bat_due_us <= t_us:
+            self._bat_due_us = t_us + self._bat_period_us
+        self.battery_reported = True
+        cells = [_clamp(v * 1000.0, 0, 65534) for v in pack.cell_voltages] + [65535] * (10 - pack.p.cells)
+        faults = (_MAV_BATTERY_FAULT_CELL_FAIL if pack.failed_cells else 0) | \
+            (_MAV_BATTERY_FAULT_DEEP_DISCHARGE if pack.charge <= 0.0 else 0)
+        return self.encoder.battery_status(
+            0, 1, 1, _INT16_MAX, cells, _clamp(pack.current_a * 100.0, -1, _INT16_MAX),
+            _clamp(pack.used_mah, -1, 2**31 - 1), _clamp(pack.energy_j / 100.0, -1, 2**31 - 1),
+            _clamp(pack.remaining * 100.0, 0, 100), 0, 0, (0, 0, 0, 0), 0, faults)
 
     def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool) -> bytes:
         enc = self.encoder
@@ -379,6 +421,7 @@ class HilLink:
             self._applied = self.omega_wire if self.armed else _ZERO4
         self.actuator_link = actuator
         sch.released_frames.clear()         # what a cleared delay still held is dropped: it is stale
+        sch.battery.apply(self.pack)
         self._exact_sf = bool(sch.active)
 
     # ------------------------------------------------------------------ stats
