@@ -30,6 +30,10 @@ from .param_client import ParamClient, ParamValue, decode_value, encode_set  # n
 GCS_SYSID, GCS_COMPID = 255, 190
 
 
+#: s of vehicle time a refused parameter set waits for the vehicle's STATUSTEXT saying why.
+REFUSAL_TEXT_WAIT_S = 1.0
+
+
 class LinkLost(RuntimeError):
     """The vehicle sent nothing for the wall-clock cap."""
 
@@ -343,9 +347,31 @@ class VehicleConnection:
             raise KeyError(f"the vehicle has no parameter {name!r}")
         before = len(self.texts)
         msg = encode_set(self.mav, self.target, name, value, current.type)
-        echo = self._echo_of(name, lambda: self.send(msg), timeout_s, 2)
-        if echo is None:
-            raise RuntimeError(f"no answer to the set of {name}")
-        self.pump(0.05)                          # the reason's STATUSTEXT follows the echo
+        seen: list[ParamValue] = []        # every PARAM_VALUE of `name` from the set on
+
+        def take(m):
+            if m.get_type() == "PARAM_VALUE":
+                p = decode_value(m)
+                if p.name == name:
+                    seen.append(p)
+
+        def answered() -> bool:
+            return any(ParamClient.set_result(p, value) for p in seen) or any(
+                t.startswith("param set refused") and name in t for _, _, t in self.texts[before:])
+
+        self._listeners.append(take)
+        try:
+            echo = self._echo_of(name, lambda: self.send(msg), timeout_s, 2)
+            if echo is None:
+                raise RuntimeError(f"no answer to the set of {name}")
+            # A refusal is the PARAM_VALUE in force and then a STATUSTEXT saying why; the first value seen
+            # may also be one sent before the vehicle took our set (a late answer to the read). Until the
+            # set is seen taken or its reason has come, wait (vehicle time).
+            self.wait(answered, REFUSAL_TEXT_WAIT_S)
+        finally:
+            self._listeners.remove(take)
+        taken = next((p for p in seen if ParamClient.set_result(p, value)), None)
+        if taken is not None:
+            echo = taken
         text = "; ".join(t for _, _, t in self.texts[before:])
-        return ParamClient.set_result(echo, value), echo, text
+        return taken is not None, echo, text

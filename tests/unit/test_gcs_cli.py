@@ -189,14 +189,15 @@ class FakeVehicle:
     """GcsLink + Supervisor on loopback UDP, sending telemetry to `gcs_port`; its clock advances by
     `step` vehicle seconds per ~1 ms of wall time. The state estimate is held at `p`, at rest."""
 
-    def __init__(self, gcs_port: int, p=(0.0, 0.0, -2.0), step: float = 0.01, sysid: int = 1, mission=None):
+    def __init__(self, gcs_port: int, p=(0.0, 0.0, -2.0), step: float = 0.01, sysid: int = 1, mission=None,
+                 params=None):
         self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: mission_from_items(items, start, yaw))
         # INJECT_FAILURE goes to a plant: the real plant-side handling over a fault schedule (no physics)
         self.failure_enabled = False
         self.failure = FailureInjection(lambda: self.failure_enabled, self.sup.text, plant=(sysid, 200))
         self.faults, self.fault_commands = FaultSchedule(), FaultCommands()
         self.vehicle = Vehicle(self.sup, failure=self.failure)
-        self.link = GcsLink(self.vehicle, sysid=sysid, mission=mission)
+        self.link = GcsLink(self.vehicle, sysid=sysid, mission=mission, params=params)
         self.cal_params: dict[str, float] = {}
         self.gyro = (0.01, -0.02, 0.005)     # what its (noise-free) gyro reads at rest
         self.vehicle.attach_calibration(CalibrationService(
@@ -216,6 +217,9 @@ class FakeVehicle:
         self.frozen = False                   # True: the clock stops (telemetry stops with it)
         self.texts_late = False               # True: STATUSTEXTs go out one cycle after what came with them
         self._late: list = []
+        self.text_delay_cycles = 0            # > 0: STATUSTEXTs held back that many cycles (>= 1 ms wall each)
+        self._held: list = []                 # (cycle it goes out, message)
+        self._cycle = 0
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def __enter__(self):
@@ -261,6 +265,11 @@ class FakeVehicle:
             if self.texts_late:       # as a vehicle may order them (or the network deliver them)
                 out, self._late = self._late + [m for m in out if m.get_type() != "STATUSTEXT"], \
                     [m for m in out if m.get_type() == "STATUSTEXT"]
+            if self.text_delay_cycles:
+                self._cycle += 1
+                self._held += [(self._cycle + self.text_delay_cycles, m) for m in out if m.get_type() == "STATUSTEXT"]
+                out = [m for m in out if m.get_type() != "STATUSTEXT"] + [m for c, m in self._held if c <= self._cycle]
+                self._held = [(c, m) for c, m in self._held if c > self._cycle]
             for m in out:
                 buf = self.link.encode(m)
                 for a in {self.dest, *self.peers}:
@@ -381,6 +390,27 @@ def test_calibrate_waits_for_the_result_text_that_comes_after_the_final_ack(caps
     assert code == 0, err
     assert out.splitlines()[-1] == ("gyro calibrated (vehicle: [cal] calibration started: 2 gyro; "
                                     "gyro offsets +0.0100 -0.0200 +0.0050 rad/s; [cal] calibration done: gyro)")
+
+
+def test_a_refused_param_set_waits_for_the_reason_that_comes_after_the_echo(capsys):
+    """The vehicle refuses with the PARAM_VALUE in force, then a STATUSTEXT saying why: quav-gcs waits for
+    it in vehicle time (it used to give it 50 ms of wall time and print the refusal without its reason)."""
+    from quav_autopilot.params import ParamService, ParamStore
+    from quav_autopilot.config import autopilot_config
+    from quav_autopilot.control.config import controller_config
+    ctrl, ap = controller_config(), autopilot_config()
+    store = ParamStore({"controller": ctrl.raw, "autopilot": ap.raw},
+                       {"controller": lambda raw: controller_config(raw, "p"),
+                        "autopilot": lambda raw: autopilot_config(raw, "p")})
+    port = free_port("udp")
+    with FakeVehicle(port) as v:
+        v.link.params = ParamService(store, armed=lambda: v.sup.armed, say=v.sup.text)
+        v.cli_port = port
+        v.text_delay_cycles = 60                 # the reason 60 cycles (>= 60 ms wall, 0.6 s vehicle) late
+        code, _, err = gcs(capsys, v, "param", "set", "ISMC_ATT_K1_P", "-1")
+        assert code == 1 and "refused, still 200" in err and "outside" in err, err
+        code, out, err = gcs(capsys, v, "param", "set", "ISMC_ATT_K1_P", "175")
+        assert code == 0 and "ISMC_ATT_K1_P = 175" in out, err
 
 
 def fence_plan(tmp_path, half_m: float, inclusion: bool = True, name: str = "fence.plan"):
