@@ -260,7 +260,9 @@ class GcsLink:
             out = []
             if name in ("COMMAND_LONG", "COMMAND_INT"):
                 out = self.commands.failed(msg.command, src)
-        out.extend(self._events_out(now, True))
+        # what the vehicle said while handling it (a refusal's reason) goes out before the answer, so a GCS
+        # that stops listening at the answer has it (as a finishing job's text precedes its final ACK)
+        out[:0] = self._events_out(now, True)
         return self._sending(out)
 
     def _dispatch(self, name: str, msg, now: float, src: Peer) -> list:

@@ -216,6 +216,9 @@ def test_arm_refused_without_state_says_why(rig):
     (msg,) = of_type(out, "STATUSTEXT")
     assert "state" in msg.text and msg.severity == mavlink.MAV_SEVERITY_WARNING
     assert rig.link.link_stats["commands"] == {"DENIED": 1}
+    # the reason goes out before the answer: a GCS that stops listening at the ACK has it
+    kinds = [m.get_type() for m in out]
+    assert kinds.index("STATUSTEXT") < kinds.index("COMMAND_ACK")
 
 
 def test_arm_refused_with_stale_state(rig):
