@@ -113,10 +113,11 @@ class CommandServer:
         self.count(result)
         if not query:
             self._answered[slot] = (cmd.key(), result, now)
-        out = [self.ack(cmd.command, result, src)]
+        out = []
         if result not in (MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_IN_PROGRESS) and reason \
                 and not query:
-            out.extend(self._say(reason, MAV_SEVERITY_WARNING))
+            out.extend(self._say(reason, MAV_SEVERITY_WARNING))     # the reason before the answer
+        out.append(self.ack(cmd.command, result, src))
         out.extend(extra)
         return out
 
