@@ -2,7 +2,9 @@
 
 Each test flies through gcs_tools.sitl.fly (which starts both processes on free ports, uploads the mission
 over MAVLink, arms, starts, waits in the vehicle's time, and stops both by PID) and compares the autopilot's
-own full-rate mission summary with the in-process run of the same scenario.
+own full-rate mission summary with the in-process run of the same scenario on the same mission. One flight
+flies the whole paper mission; the rest fly its first helix (tests/data/missions/), which proves the same
+about a transport, bad input or a take-off in a third of the time.
 """
 from __future__ import annotations
 
@@ -12,11 +14,13 @@ import signal
 import socket
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from gcs_tools.offline import build_run, fly as fly_offline
 from gcs_tools.sitl import Ports, SitlOptions, fly
+from quav_autopilot.api import load_mission, paper_mission
 from quav_telemetry import read_log
 from quav_wire.codec import Encoder
 from quav_wire.transport import free_port
@@ -24,13 +28,23 @@ from quav_wire.transport import free_port
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+MISSIONS = Path(__file__).parent.parent / "data" / "missions"
+#: the paper mission's first item (its 40 s helix) with a 2 s hold: 42 s instead of 150 s, for the checks
+#: whose proof does not grow with the length of the flight (transport identity, bad input)
+SHORT = MISSIONS / "paper_start.toml"
+GROUND_SHORT = MISSIONS / "ground_paper_start.json"     # takeoff, that helix, land
+#: the paper mission's helix and line with 2 s holds (64 s), for the real-time stall test
+SHORT_LINE = MISSIONS / "paper_start_line.toml"
+
 _offline: dict = {}
 
 
-def offline(scenario: str) -> dict:
-    if scenario not in _offline:
-        _offline[scenario] = fly_offline(build_run(scenario))
-    return _offline[scenario]
+def offline(scenario: str, mission: Path | None = None) -> dict:
+    """The offline loop's summary of the scenario on `mission` (a mission .toml; None: the paper mission)."""
+    key = (scenario, mission)
+    if key not in _offline:
+        _offline[key] = fly_offline(build_run(scenario, mission=None if mission is None else load_mission(mission)))
+    return _offline[key]
 
 
 def assert_close_to_offline(s: dict, ref: dict, rel: float = 0.05, floor: float = 1e-5) -> None:
@@ -67,27 +81,34 @@ def explicit_ports() -> Ports:
                  tcp=free_port("tcp"))
 
 
-@pytest.mark.parametrize("scenario, transport", [("S1", "udp"), ("S1", "zenoh"), ("S5", "udp"), ("S5", "zenoh"),
-                                                 ("S1", "tcp")])     # tcp: PX4's simulator protocol
-def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport):
+@pytest.mark.parametrize("scenario, transport, mission", [
+    pytest.param("S5", "udp", None, id="S5-udp-paper"),      # disturbed, the whole paper mission: estimator converged
+    pytest.param("S1", "udp", SHORT, id="S1-udp-short"), pytest.param("S1", "zenoh", SHORT, id="S1-zenoh-short"),
+    pytest.param("S5", "zenoh", SHORT, id="S5-zenoh-short"),
+    pytest.param("S1", "tcp", SHORT, id="S1-tcp-short")])   # tcp: PX4's simulator protocol
+def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport, mission):
+    """Each transport flies a scenario as the offline loop does on the same mission. One case flies the whole
+    paper mission; the others fly its first helix: that the bytes cross a transport unchanged does not
+    need 150 s to show."""
     ports = explicit_ports()
+    m = paper_mission() if mission is None else load_mission(mission)
     status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(tmp_path), ports=ports,
-                                quiet=True, profile="paper"))
+                                quiet=True, profile="paper", mission=None if mission is None else str(mission)))
     assert status == 0
     check_clean_exit(s, ports)
-    assert s["transport"] == transport and s["sim_s"] == pytest.approx(150.0, abs=0.5)
-    assert s["duration_s"] == pytest.approx(150.0, abs=0.5)
-    assert_close_to_offline(s, offline(scenario))
-    if scenario == "S5":
+    assert s["transport"] == transport and s["sim_s"] == pytest.approx(m.duration, abs=0.5)
+    assert s["duration_s"] == pytest.approx(m.duration, abs=0.5)
+    assert_close_to_offline(s, offline(scenario, mission))
+    if scenario == "S5" and mission is None:
         assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.01)
         assert s["final"]["tau_e"] == pytest.approx([0.05, 0.05, 0.05], rel=0.01)
-    # the logs open and hold every channel
+    # the logs open and hold every channel, at the log rate (100 Hz) through the whole mission
     ap = read_log(tmp_path / "autopilot.mcap")
     for topic in ("/autopilot/estimate", "/autopilot/setpoint", "/autopilot/errors", "/autopilot/control",
                   "/autopilot/estimator"):
-        assert topic in ap.topics and ap.count(topic) > 1000
+        assert topic in ap.topics and ap.count(topic) > 0.9 * 100.0 * m.duration, topic
     plant = read_log(tmp_path / "plant.mcap")
-    assert "/plant/truth" in plant.topics and plant.count("/plant/truth") > 1000
+    assert "/plant/truth" in plant.topics and plant.count("/plant/truth") > 0.9 * 100.0 * m.duration
     assert "summary" in ap.metadata
     # what Foxglove / Lichtblick draw as they are: poses, the NED frame, the planned path
     for log, topic, schema in ((ap, "/autopilot/pose", "foxglove.PoseInFrame"),
@@ -96,20 +117,27 @@ def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transpor
                                (ap, "/tf", "foxglove.FrameTransform"), (plant, "/tf", "foxglove.FrameTransform")):
         assert log.channels[topic].schema_name == schema and log.count(topic) >= 1, topic
     assert ap.count("/autopilot/pose") == ap.count("/autopilot/estimate")
-    paths = [m for _, m in ap.messages("/autopilot/reference_path")]      # hold, mission, hold
-    longest = max(paths, key=lambda m: len(m["poses"]))
-    assert len(longest["poses"]) > 1000 and longest["frame_id"] == "ned"  # the whole mission at 10 Hz
+    paths = [msg for _, msg in ap.messages("/autopilot/reference_path")]      # hold, mission, hold
+    longest = max(paths, key=lambda msg: len(msg["poses"]))
+    assert len(longest["poses"]) >= int(10 * m.duration) and longest["frame_id"] == "ned"  # the whole mission at 10 Hz
 
 
 def test_ground_start_takes_off_flies_lands_and_disarms(tmp_path):
-    status, s = fly(SitlOptions(scenario="ground", out=str(tmp_path), free_ports=True, quiet=True))
+    """From the ground: takeoff to the paper's start height, its first helix, land, disarm (the climb and the
+    landing are what this proves; the rest of the paper mission is flown by the paper-start tests)."""
+    status, s = fly(SitlOptions(scenario="ground", mission=str(GROUND_SHORT), out=str(tmp_path), free_ports=True,
+                                quiet=True))
     assert status == 0
     check_clean_exit(s)
+    helix = load_mission(SHORT)           # the mission between takeoff and land
+    top = min(helix.sample(0.01 * k).p[2] for k in range(int(100 * helix.duration) + 1))
+    end = helix.sample(helix.duration).p
     truth = read_log(tmp_path / "plant.mcap").series("/plant/truth")
     z = truth["p"][:, 2]
     assert z[0] == pytest.approx(0.0, abs=1e-9)          # starts on the ground
-    assert z.min() < -4.4                                 # climbs through the mission (ends its helix at -4.5)
+    assert z.min() < top + 0.1                            # climbs through the mission (its helix tops at -2.5)
     assert z[-1] == pytest.approx(0.0, abs=0.02)          # back on the ground
+    assert max(abs(truth["p"][-1, i] - end[i]) for i in (0, 1)) < 0.01    # below the mission's end
     assert max(abs(truth["v"][-1])) < 0.05
     events = [m["kind"] for _, m in read_log(tmp_path / "plant.mcap").messages("/plant/events")]
     assert "lift-off" in events and "touchdown" in events
@@ -127,24 +155,26 @@ def _pause(pid: int, seconds: float) -> None:
 def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path):
     """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would, with
     the default gain profile (the paper's gains tolerate about one period of latency; see profiles/).
-    Every 10 s of the mission the plant, and 5 s later the autopilot, is paused for 40 ms (SIGSTOP), on top of
+    The mission: the paper's helix and line with short holds (64 s; tests/data/missions/paper_start_line.toml).
+    Every 5 s of the mission the plant, and 2.5 s later the autopilot, is paused for 40 ms (SIGSTOP), on top of
     whatever this machine does to them: the plant then re-bases its clock (simulated time slips) and
-    the autopilot keeps its last command until a new state arrives."""
+    the autopilot keeps its last command until a new state arrives. The 24 pauses fit in the first 60 s."""
     pauses = []
+    m = load_mission(SHORT_LINE)
 
     def during(v, pids):
         for _ in range(12):
             for name in ("plant", "autopilot"):
-                v.wait(lambda: False, 5.0)
+                v.wait(lambda: False, 2.5)
                 _pause(pids[name], 0.04)
                 pauses.append(name)
 
     status, s = fly(SitlOptions(scenario="S5", lockstep=False, speed=1.0, out=str(tmp_path), free_ports=True,
-                                quiet=True, during_flight=during))
+                                quiet=True, during_flight=during, mission=str(SHORT_LINE)))
     assert status == 0 and s["profile"] == "default"
     assert len(pauses) == 24
     check_clean_exit(s)
-    assert s["sim_s"] == pytest.approx(150.0, rel=0.01)
+    assert s["sim_s"] == pytest.approx(m.duration, rel=0.01)
     ap, plant = s["autopilot_stats"], s["plant_stats"]
     assert plant["jitter"]["resyncs"] >= 12 and plant["jitter"]["period_us"]["max"] > 35_000
     # each plant pause: the autopilot ran on, keeping its last command, until the state it held was at least
@@ -152,7 +182,7 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     # stalls of its own may add stretches; the count of held periods varies with them, so is not a bound.
     assert ap["holds"]["over_30ms"] >= 12 and ap["clock_sync"]["resets"] == 0
     assert ap["clock_sync"]["plant_lag_s"] >= 12 * 0.035
-    # Measured with 40 ms pauses every 5 s (default profile, one run): after the first 2 s peaks of
+    # Measured on the whole paper mission with 40 ms pauses every 5 s (default profile, one run): after the first 2 s peaks of
     # 1.2 mm / 2.6e-4 rad, whole flight 7.6 mm (the truth: 13.8 mm); the robust profile gave 1e-5 m after
     # 2 s. Before the real-time fixes the same pauses gave 0.1 m / 0.48 rad, and CI once failed at 0.52 rad.
     print(f"[free-running S5] after-2 s peak {max(s['after_2s_peak']['pos']):.2e} m, peak {max(s['peak']['pos']):.2e} m,"
@@ -161,7 +191,7 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert max(s["peak"]["pos"]) < 0.02
     assert max(s["rms"]["pos"]) < 2e-3
     assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.02)
-    assert ap["jitter"]["samples"] > 100000
+    assert ap["jitter"]["samples"] > 1000 * m.duration * 2 / 3     # at 1 kHz, most periods of the mission timed
 
 
 def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
@@ -192,20 +222,22 @@ def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
 
 
 def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
+    """S5 on the paper's first helix (42 s), under fire for 30 s of it; flown as the offline loop flies it."""
     ports = explicit_ports()
     stop, counts = threading.Event(), {"hil": 0, "gcs": 0}
     sender = threading.Thread(target=_garbage_sender, args=(ports, stop, counts), daemon=True)
 
     def during(v, _pids):
         sender.start()
-        v.wait(lambda: False, 20.0)      # 20 s of the mission under fire
+        v.wait(lambda: False, 30.0)      # 30 s of the mission under fire
         stop.set()
         sender.join()
 
     status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path), ports=ports, during_flight=during, quiet=True,
-                                profile="paper"))
+                                profile="paper", mission=str(SHORT)))
     assert status == 0
     check_clean_exit(s, ports)
+    assert s["sim_s"] == pytest.approx(load_mission(SHORT).duration, abs=0.5)
     assert counts["hil"] > 1000 and counts["gcs"] > 100
     ap, plant = s["autopilot_stats"], s["plant_stats"]
     parser = ap["hil_parser"]
@@ -214,4 +246,4 @@ def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
     assert sum(plant["dropped"].values()) > 0
     assert ap["gcs"]["not_for_us"] > 0 and ap["gcs_endpoint"]["bad"] > 0
     assert ap["gcs"]["commands"].get("DENIED", 0) > 0
-    assert_close_to_offline(s, offline("S5"))
+    assert_close_to_offline(s, offline("S5", SHORT))
