@@ -2,9 +2,10 @@
 
 Each test flies through gcs_tools.sitl.fly (which starts both processes on free ports, uploads the mission
 over MAVLink, arms, starts, waits in the vehicle's time, and stops both by PID) and compares the autopilot's
-own full-rate mission summary with the in-process run of the same scenario on the same mission. One flight
-flies the whole paper mission; the rest fly its first helix (tests/data/missions/), which proves the same
-about a transport, bad input or a take-off in a third of the time.
+own full-rate mission summary with the in-process run of the same scenario on the same mission (the
+`offline_reference` fixture of tests/conftest.py: flown once per session, shared with the in-process
+tests). One flight flies the whole paper mission; the rest fly its first helix (tests/data/missions/),
+which proves the same about a transport, bad input or a take-off in a third of the time.
 """
 from __future__ import annotations
 
@@ -18,7 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from gcs_tools.offline import build_run, fly as fly_offline
 from gcs_tools.sitl import Ports, SitlOptions, fly
 from quav_autopilot.api import load_mission, paper_mission
 from quav_telemetry import read_log
@@ -35,17 +35,6 @@ SHORT = MISSIONS / "paper_start.toml"
 GROUND_SHORT = MISSIONS / "ground_paper_start.json"     # takeoff, that helix, land
 #: the paper mission's helix and line with 2 s holds (64 s), for the real-time stall test
 SHORT_LINE = MISSIONS / "paper_start_line.toml"
-
-_offline: dict = {}
-
-
-def offline(scenario: str, mission: Path | None = None) -> dict:
-    """The offline loop's summary of the scenario on `mission` (a mission .toml; None: the paper mission)."""
-    key = (scenario, mission)
-    if key not in _offline:
-        _offline[key] = fly_offline(build_run(scenario, mission=None if mission is None else load_mission(mission)))
-    return _offline[key]
-
 
 def assert_close_to_offline(s: dict, ref: dict, rel: float = 0.05, floor: float = 1e-5) -> None:
     """Peaks within rel of the in-process run wherever they are above floor (below it, the float32 wire
@@ -86,7 +75,7 @@ def explicit_ports() -> Ports:
     pytest.param("S1", "udp", SHORT, id="S1-udp-short"), pytest.param("S1", "zenoh", SHORT, id="S1-zenoh-short"),
     pytest.param("S5", "zenoh", SHORT, id="S5-zenoh-short"),
     pytest.param("S1", "tcp", SHORT, id="S1-tcp-short")])   # tcp: PX4's simulator protocol
-def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transport, mission):
+def test_lockstep_flight_matches_the_in_process_run(tmp_path, offline_reference, scenario, transport, mission):
     """Each transport flies a scenario as the offline loop does on the same mission. One case flies the whole
     paper mission; the others fly its first helix: that the bytes cross a transport unchanged does not
     need 150 s to show."""
@@ -98,7 +87,7 @@ def test_lockstep_flight_matches_the_in_process_run(tmp_path, scenario, transpor
     check_clean_exit(s, ports)
     assert s["transport"] == transport and s["sim_s"] == pytest.approx(m.duration, abs=0.5)
     assert s["duration_s"] == pytest.approx(m.duration, abs=0.5)
-    assert_close_to_offline(s, offline(scenario, mission))
+    assert_close_to_offline(s, offline_reference(scenario, mission))
     if scenario == "S5" and mission is None:
         assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.01)
         assert s["final"]["tau_e"] == pytest.approx([0.05, 0.05, 0.05], rel=0.01)
@@ -221,7 +210,7 @@ def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
             stop.wait(0.02)
 
 
-def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
+def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path, offline_reference):
     """S5 on the paper's first helix (42 s), under fire for 30 s of it; flown as the offline loop flies it."""
     ports = explicit_ports()
     stop, counts = threading.Event(), {"hil": 0, "gcs": 0}
@@ -246,4 +235,4 @@ def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path):
     assert sum(plant["dropped"].values()) > 0
     assert ap["gcs"]["not_for_us"] > 0 and ap["gcs_endpoint"]["bad"] > 0
     assert ap["gcs"]["commands"].get("DENIED", 0) > 0
-    assert_close_to_offline(s, offline("S5", SHORT))
+    assert_close_to_offline(s, offline_reference("S5", SHORT))

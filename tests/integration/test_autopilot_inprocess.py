@@ -28,7 +28,6 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_tools import offline
 from gcs_tools.mission_client import MissionClient
 from gcs_tools.mission_files import ground_items, mission_items, paper_items
 from quav_autopilot.app import Autopilot
@@ -233,18 +232,6 @@ def compare_peaks(ours: dict, ref: dict, floor: float = 1e-5) -> tuple[list, lis
     return rows, [r for r in rows if r[2] > floor]
 
 
-_offline: dict = {}
-
-
-def offline_summary(scenario: str, mission: Path | None = None) -> dict:
-    """The offline loop on `mission` (a mission .toml; None: the paper mission)."""
-    key = (scenario, mission)
-    if key not in _offline:
-        _offline[key] = offline.fly(offline.build_run(scenario, INERTIA, mission=None if mission is None
-                                                      else load_mission(mission)))
-    return _offline[key]
-
-
 def fly_mission(scenario: str, mission: Path | None = None) -> tuple[InProcessSitl, dict]:
     """Fly `mission` (None: the paper mission) from the paper start; checks the release and the duration."""
     m = PAPER if mission is None else load_mission(mission)
@@ -265,7 +252,7 @@ def fly_mission(scenario: str, mission: Path | None = None) -> tuple[InProcessSi
 @pytest.mark.parametrize("scenario, mission", [
     pytest.param("S1", SHORT, id="S1-short"),     # wire noise and the controller's transient: the first helix shows both
     pytest.param("S5", None, id="S5-paper")])     # the whole paper mission: the estimator's convergence under the disturbance
-def test_paper_mission_in_process_matches_the_offline_loop(scenario, mission):
+def test_paper_mission_in_process_matches_the_offline_loop(offline_reference, scenario, mission):
     m = PAPER if mission is None else load_mission(mission)
     n = len(m.items)
     sim, ours = fly_mission(scenario, mission)
@@ -283,7 +270,7 @@ def test_paper_mission_in_process_matches_the_offline_loop(scenario, mission):
     assert sim.resends == 0 and sim.ap.source_stats.accepted == sim.steps
     assert sim.ap.parser.stats.bad_crc == sim.ap.parser.stats.truncated == sim.ap.parser.stats.garbage_bytes == 0
     assert ours["samples"] == pytest.approx(m.duration * 1000, abs=2)
-    ref = offline_summary(scenario, mission)
+    ref = offline_reference(scenario, mission)        # tests/conftest.py (INERTIA: as-simulated)
 def test_ground_start_takes_off_flies_lands_and_disarms():
     """Takeoff to the paper's 2 m start height, the paper's first helix (42 s), land, disarm: the climb and
     the landing are what this proves (the whole paper mission is flown from its start above)."""
