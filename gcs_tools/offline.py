@@ -8,7 +8,8 @@ Physical faults of the scenario's timeline (rotors, wrenches, wind, payload: qua
 act on the plant as in the plant process; sensor and link faults need the two-process SITL (here the
 controller reads the plant's state directly).
 
-The plant's state is the truth here: an OutcomeMonitor (quav_config.outcomes) judges it every step
+The plant's state is the truth here (the summary's "truth" block is therefore the estimate-based
+numbers themselves, said so in it): an OutcomeMonitor (quav_config.outcomes) judges it every step
 against the mission's reference, and the run ends at the first outcome that trips (lost, over-speed,
 non-finite, ground impact); the summary's "outcome" says which, or "completed".
 """
@@ -107,6 +108,10 @@ def fly(run: OfflineRun, duration: float | None = None, on_step: StepHook | None
     out.update(stats.result())
     out["actuation_delay_steps"] = run.actuation_delay
     out["outcome"] = outcome.as_dict()
+    out["truth"] = {"judged": True, "what": "plant truth position - the reference [m]", "source": "offline",
+                    "note": "the controller reads the plant's exact state: the same numbers as peak / rms",
+                    "rate_hz": round(1.0 / dt, 3), "samples": out["samples"],
+                    "peak": {"pos": out["peak"]["pos"]}, "rms": {"pos": out["rms"]["pos"]}}
     return out
 
 
@@ -135,9 +140,14 @@ class record_to:
         self.log.metadata("mission", run.mission.to_dict())
         ctl, truth = ControlRecorder(self.log), TruthRecorder(self.log)
 
+        truth_add, ref_add = truth.positions.add, ctl.reference.add
+
         def hook(t, s, ref, ctrl, plant):
             ctl.record(t, s, ref, ctrl)
             truth.record(plant)
+            x, r = plant.position, ref.p
+            truth_add(t, x[0], x[1], x[2])
+            ref_add(t, r[0], r[1], r[2])
         return hook
 
     def __exit__(self, *exc) -> None:

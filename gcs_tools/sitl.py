@@ -12,6 +12,11 @@ position check from the logs (gcs_tools.truth_check: lost), then timeout (the ve
 autopilot went silent, or the mission was not done in time), else completed. Its exit code is the
 run's exit status ("outcome" in summary.json); 1 when the run could not fly at all (e.g. the vehicle
 refused the mission), with "error" saying why.
+
+Beside the autopilot's own (estimate-based) numbers, summary.json has a "truth" block: peak and RMS of
+the plant's true position minus the autopilot's reference at the full rate, over the same mission window,
+and a "faults" block: per fault, the truth after its onset and the wrench estimator's error against the
+true disturbance (gcs_tools/truth_score.py).
 """
 from __future__ import annotations
 
@@ -231,7 +236,9 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
         summary.update(flight)
     if error is not None:
         summary["error"] = error
-    outcome, summary["truth_check"] = _outcome(out, sc, summary, t_end if done else None, silent, error)
+    errors = _truth_errors(out, summary)
+    outcome, summary["truth_check"] = _outcome(out, sc, summary, t_end if done else None, silent, error, errors)
+    summary["truth"], summary["faults"] = _truth_scores(out, summary, errors)
     summary["completed"] = outcome is not None and outcome.kind is RunOutcome.COMPLETED
     if outcome is None:
         say(f"error: {error}")
@@ -250,15 +257,42 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     return status, summary
 
 
+def _offset(summary: dict) -> float:
+    """The autopilot's clock minus the plant's (0 in lockstep; free-running, what its STATS line says)."""
+    clock = (summary.get("autopilot_stats") or {}).get("clock_sync") or {}
+    return clock.get("offset_s") or 0.0
+
+
+def _truth_errors(out: Path, summary: dict):
+    """truth_score.truth_errors of the run (aligned once, for the check and the scores), or None."""
+    from .truth_score import truth_errors
+    try:
+        return truth_errors(out, _offset(summary))
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _truth_scores(out: Path, summary: dict, errors) -> tuple[dict, dict]:
+    """summary.json's "truth" block (over the mission the estimate-based numbers cover, when the autopilot
+    reported one) and its "faults" block (gcs_tools/truth_score.py)."""
+    from .truth_score import fault_blocks, truth_block
+    offset = _offset(summary)
+    window = (None, None)
+    if "mission_start_s" in summary and "duration_s" in summary:
+        t0 = float(summary["mission_start_s"]) - offset
+        window = (t0, t0 + float(summary["duration_s"]))
+    truth = truth_block(out, offset, window, errors) if errors is not None else truth_block(out, offset, window)
+    return truth, fault_blocks(out, offset, errors)
+
+
 def _outcome(out: Path, sc, summary: dict, done_at: float | None, silent: str | None,
-             error: str | None) -> tuple[Outcome | None, dict]:
+             error: str | None, errors=None) -> tuple[Outcome | None, dict]:
     """The run's outcome (see the module doc) and what the truth check judged."""
     from .truth_check import judge_truth
 
     stats = summary.get("plant_stats") or {}
     plant = Outcome.from_dict(stats["outcome"]) if stats.get("outcome") else None
-    clock = (summary.get("autopilot_stats") or {}).get("clock_sync") or {}
-    lost, check = judge_truth(out, sc.outcome, clock.get("offset_s") or 0.0)
+    lost, check = judge_truth(out, sc.outcome, _offset(summary), errors)
     tripped = earliest(plant if plant is not None and plant.kind not in
                        (RunOutcome.COMPLETED, RunOutcome.STOPPED, RunOutcome.TIMEOUT) else None, lost)
     if tripped is not None:

@@ -95,6 +95,9 @@ class Autopilot:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
         self._logged_plan = None        # the manoeuvre whose path is in the log
+        self._ref_t = None              # time of the reference the last control step computed
+        self._ref_logged_t = None       # ... and of the last one in /autopilot/reference_position
+        self._ref_add = None if self.recorder is None else self.recorder.reference.add
         self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
         self.calibration = CalibrationService(set_params=self._set_params_persisted, say=self.supervisor.text,
                                               armed=self._armed, attitude=self._attitude, config=cfg.imu,
@@ -302,6 +305,7 @@ class Autopilot:
             self.control_errors += 1
             return
         self.ref = ref
+        self._ref_t = t
         self._track(t, sup)
 
     def _track(self, t: float, sup: Supervisor) -> None:
@@ -370,6 +374,10 @@ class Autopilot:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
                     c.tau_hat, self.supervisor.progress(now), True))
+        if self._ref_t != self._ref_logged_t and self._ref_add is not None and self.ref is not None:
+            self._ref_logged_t = t_ref = self._ref_t
+            p = self.ref.p
+            self._ref_add(t_ref, p[0], p[1], p[2])
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)

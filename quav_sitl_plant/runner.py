@@ -46,8 +46,8 @@ Hot path per lockstep step: parse the reply, step the plant, build and send the 
 as ``step_us`` (work between the reply's arrival and the sample's send, pacing excluded) and
 ``log_us``.
 
-The log (plant.mcap, simulated time): TruthRecorder's /plant/truth and /plant/wrench at
-``log_rate_hz`` (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
+The log (plant.mcap, simulated time): TruthRecorder's /plant/truth_position at every step (packed
+float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_hz`` (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
 disarmed, auto, bad_controls, timeout, stop from here), metadata ``plant`` (scenario, vehicle,
 seed, transport, lockstep, speed, command line, ...), ``sensors`` (the effective sensor config)
@@ -214,6 +214,7 @@ class Runner:
                 self.log.metadata("plant", cfg.describe())
                 self.log.metadata("sensors", cfg.sensors.as_dict())
                 self.rec = TruthRecorder(self.log)
+            self._truth_add = None if self.rec is None else self.rec.positions.add
             self.fault_server = None
             self._setup_faults()
         except BaseException:
@@ -343,7 +344,10 @@ class Runner:
                 self._bad_seen = bad
         t_us = plant.step_count * hil.dt_us
         x = plant.state
-        self._judge(t_us * 1e-6, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
+        t = t_us * 1e-6
+        self._judge(t, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
+        if self._truth_add is not None:             # every step: the truth the orchestrator scores
+            self._truth_add(t, x[0], x[1], x[2])
         changed = plant.held != self._held or plant.on_ground != self._ground
         if self.rec is not None and (t_us >= self._next_log_us or changed):
             self.rec.record(plant)

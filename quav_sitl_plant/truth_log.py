@@ -1,6 +1,9 @@
 """What the plant writes to its MCAP log (simulated time): the truth and what acts on the vehicle.
 
   /plant/truth    p, v (NED), q (w,x,y,z), omega (body), eta (roll, pitch, yaw)
+  /plant/truth_position  t, p (NED) of every physics step whatever the log rate, packed float64 rows
+                  (quav_telemetry.BlockChannel, one message per 1000 steps): what the orchestrator scores
+                  against the autopilot's /autopilot/reference_position (gcs_tools/truth_score.py)
   /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body) with the
                   faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
                   torque [N m] body): the disturbance the wrench estimator sees is f_ext, tau_ext plus that
@@ -14,6 +17,7 @@ from quav_telemetry import LogWriter
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
           "deficit_thrust": "float", "deficit_torque": 3}
+TRUTH_POSITION = {"t": "float", "p": 3}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
 
 
@@ -24,6 +28,9 @@ class TruthRecorder:
         self.wrench = log.channel("/plant/wrench", WRENCH, description="forces and torques on the vehicle")
         # Foxglove / Lichtblick: the 3D panel draws this pose inside the z-up world of /tf
         self.pose = log.pose_channel("/plant/pose", description="ground-truth pose (foxglove.PoseInFrame, NED)")
+        self.positions = log.block_channel("/plant/truth_position", TRUTH_POSITION,
+                                           description="true position at every physics step (packed float64)",
+                                           units={"t": "s", "p": "m NED"})
         log.frame_transform(0.0)
         self._ground = None
         self._held = None

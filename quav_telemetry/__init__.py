@@ -37,6 +37,8 @@ Writing
     pose.write(t_sim_s, (n, e, d), (qw, qx, qy, qz))   # project quaternion order (w, x, y, z)
     log.frame_transform(0.0)                           # NED inside a z-up "world" for Foxglove
     log.path_channel("/guidance/reference_path").write(t_sim_s, [(n, e, d), ...])
+    blk = log.block_channel("/plant/truth_position", {"t": "float", "p": 3})   # packed float64 rows
+    blk.add(t_sim_s, n, e, d)                          # an append; one message per 1000 rows
     log.flush()                                        # optional: push the open chunk to disk
     log.close()                                        # idempotent; or ``with LogWriter(...) as log:``
 
@@ -71,6 +73,7 @@ Reading
     data.metadata["run"]                              # {'seed': '42', ...} (strings, as stored)
     data.metadata_json("run")                         # {'seed': 42, ...}
     data.nonfinite                                    # {'/autopilot/control': 0, ...}
+    data.series("/plant/truth_position")              # a block channel: {'t': (N,), 'p': (N, 3), ...}
 
 A truncated file (writer killed) raises :class:`TruncatedLogError` whose ``.partial`` holds the
 messages of every complete chunk; ``read_log(path, allow_truncated=True)`` returns that log with
@@ -79,11 +82,12 @@ messages of every complete chunk; ``read_log(path, allow_truncated=True)`` retur
 
 from ._spec import Field, parse_fields, json_schema
 from .reader import ChannelInfo, Log, LogReadError, TruncatedLogError, read_log
-from .writer import (DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, NED_TO_ENU_XYZW, Channel, EventChannel,
-                     LogWriter, PathChannel, PoseChannel, __version__, log_path)
+from .writer import (BLOCK_ENCODING, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, NED_TO_ENU_XYZW, BlockChannel,
+                     Channel, EventChannel, LogWriter, PathChannel, PoseChannel, __version__, log_path)
 
 __all__ = [
-    "LogWriter", "log_path", "Channel", "EventChannel", "PoseChannel", "PathChannel",
+    "LogWriter", "log_path", "Channel", "EventChannel", "PoseChannel", "PathChannel", "BlockChannel",
+    "BLOCK_ENCODING",
     "read_log", "Log", "ChannelInfo", "LogReadError", "TruncatedLogError",
     "Field", "parse_fields", "json_schema",
     "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION", "NED_TO_ENU_XYZW", "__version__",

@@ -28,7 +28,7 @@ from mcap.records import Metadata as _McapMetadata
 from mcap.records import Schema as _McapSchema
 
 from ._spec import Field, fields_from_json
-from .writer import META_STATS
+from .writer import BLOCK_ENCODING, META_STATS
 
 try:
     import zstandard as _zstd
@@ -90,6 +90,11 @@ class ChannelInfo:
     @property
     def description(self) -> str:
         return self.metadata.get("description", "")
+
+    @property
+    def is_block(self) -> bool:
+        """Packed float64 rows (quav_telemetry.BlockChannel), not JSON."""
+        return self.message_encoding == BLOCK_ENCODING
 
 
 @dataclass
@@ -314,7 +319,7 @@ class Log:
                     except ValueError:
                         parsed = None
                 fields = None
-                if ch.metadata.get("quav_kind") == "fields" and "quav_fields" in ch.metadata:
+                if ch.metadata.get("quav_kind") in ("fields", "block") and "quav_fields" in ch.metadata:
                     try:
                         fields = fields_from_json(ch.metadata["quav_fields"])
                     except (ValueError, TypeError):
@@ -404,9 +409,24 @@ class Log:
                     raise LogReadError(self.path, f"message {i} of {topic!r} is not valid JSON: {e}") from None
             raise
 
+    def block(self, topic: str) -> np.ndarray:
+        """The rows of a block channel as one (N, width) float64 array, in log-time order."""
+        topic = self._topic(topic)
+        info = self.channels[topic]
+        if not info.is_block or info.fields is None:
+            raise LogReadError(self.path, f"{topic!r} is not a block channel (encoding {info.message_encoding!r})")
+        width = sum(1 if f.kind == "float" else int(f.kind) for f in info.fields)
+        raw = b"".join(self._data[topic])
+        if len(raw) % (8 * width):
+            raise LogReadError(self.path, f"{topic!r}: {len(raw)} bytes are not whole rows of {width} float64")
+        order = "<" if info.metadata.get("byte_order", "little") == "little" else ">"
+        return np.frombuffer(raw, dtype=order + "f8").reshape(-1, width).astype(float)
+
     def messages(self, topic: str) -> Iterator[tuple[float, dict]]:
         """Iterate ``(t_sim_s, message_dict)`` in log-time order (float fields as float)."""
         topic = self._topic(topic)
+        if self.channels[topic].is_block:
+            raise LogReadError(self.path, f"{topic!r} is a block channel of packed rows: read it with series()")
         fields = self.channels[topic].fields
         floats = [f.name for f in fields if f.kind == "float"] if fields else []
         vectors = [f.name for f in fields if f.is_vector] if fields else []
@@ -428,8 +448,11 @@ class Log:
     def series(self, topic: str) -> dict[str, Any]:
         """Columns of a topic: field -> numpy array (float64; vectors (N, k); int64; bool;
         null -> NaN, an int column holding nulls becomes float64), strings -> list; plus
-        ``"log_time_s"``. Free-form channels: every key seen, arrays where the values allow."""
+        ``"log_time_s"``. Free-form channels: every key seen, arrays where the values allow.
+        Block channels: one entry per row (``"log_time_s"`` stays per message)."""
         topic = self._topic(topic)
+        if self.channels[topic].is_block:
+            return self._block_series(topic)
         objs = self._decode_all(topic)
         out: dict[str, Any] = {}
         fields = self.channels[topic].fields
@@ -456,6 +479,17 @@ class Log:
             for k in keys:
                 out[k] = _as_array([o.get(k) if isinstance(o, Mapping) else None for o in objs])
         out["log_time_s"] = self.times(topic)
+        return out
+
+    def _block_series(self, topic: str) -> dict[str, Any]:
+        rows = self.block(topic)
+        out: dict[str, Any] = {}
+        col = 0
+        for f in self.channels[topic].fields:
+            k = 1 if f.kind == "float" else int(f.kind)
+            out[f.name] = rows[:, col] if f.kind == "float" else rows[:, col:col + k]
+            col += k
+        out["log_time_s"] = self.times(topic)     # one per message (its first row), not per row
         return out
 
     def __repr__(self) -> str:

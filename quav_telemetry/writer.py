@@ -12,6 +12,7 @@ import os
 import platform
 import sys
 import threading
+from array import array
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -42,12 +43,15 @@ META_STATS = "quav_telemetry.stats"
 _COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                  "none": CompressionType.NONE, "": CompressionType.NONE, None: CompressionType.NONE}
 
-__all__ = ["LogWriter", "Channel", "EventChannel", "PoseChannel", "PathChannel",
-           "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION", "NED_TO_ENU_XYZW"]
+__all__ = ["LogWriter", "Channel", "EventChannel", "PoseChannel", "PathChannel", "BlockChannel",
+           "BLOCK_ENCODING", "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION", "NED_TO_ENU_XYZW"]
 
 #: rotation (x, y, z, w) of a NED frame seen from an ENU ("world", z up) frame: 180 deg about
 #: (1, 1, 0)/sqrt(2). Used by :meth:`LogWriter.frame_transform` so Foxglove shows NED upright.
 NED_TO_ENU_XYZW = (0.7071067811865476, 0.7071067811865476, 0.0, 0.0)
+
+#: message encoding of a BlockChannel: rows of little-endian float64, row-major, no header
+BLOCK_ENCODING = "quav.f64le"
 
 
 class _RawSink:
@@ -231,6 +235,58 @@ class PathChannel(EventChannel):
         self._emit(ns, text, bad)
 
 
+class BlockChannel(_BaseChannel):
+    """Packed float64 rows, many per message: every step of a few numbers for the price of an append.
+
+    ``add(t, a, b, ...)`` appends one row (the declared fields in order, vectors flattened; the first
+    field is the simulated time [s]) to an ``array('d')``; every ``rows_per_message`` rows, and at
+    ``flush()`` / ``close()``, the rows go out as one message of little-endian float64 bytes
+    (``BLOCK_ENCODING``), stamped with its first row's time. Rows still in memory when the process is
+    killed are lost (at most one message's worth). The reader's ``series()`` gives the columns back.
+    """
+
+    def __init__(self, log, topic, channel_id, description, fields: tuple[Field, ...], rows_per_message: int):
+        super().__init__(log, topic, channel_id, {}, description)
+        self.fields = fields
+        self.width = sum(1 if f.kind == "float" else f.kind for f in fields)
+        self.rows_per_message = rows_per_message
+        self._buf = array("d")
+        self._limit = rows_per_message * self.width
+        self.count = 0              # messages written
+        self.rows = 0               # rows written (flushed)
+        self._swap = sys.byteorder != "little"
+
+    def add(self, *row: float) -> None:
+        """One row (hot path: an append; a message every rows_per_message rows)."""
+        if len(row) != self.width:
+            raise ValueError(f"{self.topic}: a row has {self.width} values, got {len(row)}")
+        buf = self._buf
+        buf.extend(row)
+        if len(buf) >= self._limit:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows held in memory as one message (nothing when there are none)."""
+        buf = self._buf
+        if not buf:
+            return
+        log = self._log
+        if log._closed:
+            raise ValueError("write to a closed LogWriter")
+        self._buf = array("d")
+        ns = time_ns_checked(buf[0], self.topic, True)
+        if self._swap:
+            buf.byteswap()
+        with log._guard():
+            log._add(self.channel_id, ns, buf.tobytes(), ns, self.count & 0xFFFFFFFF)
+        self.count += 1
+        self.rows += len(buf) // self.width
+
+    @property
+    def nonfinite(self) -> int:
+        return 0                    # floats are stored as they are (NaN stays NaN)
+
+
 def log_path(out: str | os.PathLike, file_name: str) -> str:
     """Where a process writes its log for ``--out out``: ``out/file_name`` when out is a directory
     (existing, or ending in a path separator: as ``quav-sitl run --out DIR`` lays a run out), else out."""
@@ -380,6 +436,33 @@ class LogWriter:
             raise ValueError(f"{topic!r} is a {type(ch).__name__}, not an event channel")
         ch.write(t_sim_s, data)
 
+    def block_channel(self, topic: str, fields: Mapping[str, Any] | Iterable[tuple[str, Any]],
+                      description: str = "", *, rows_per_message: int = 1000,
+                      units: Mapping[str, str] | None = None) -> BlockChannel:
+        """Declare a packed float64 channel (see BlockChannel): fields ``"float"`` or vectors, the first
+        one the simulated time ``"t"`` [s]."""
+        flds = parse_fields(fields)
+        if any(f.kind not in ("float",) and not f.is_vector for f in flds):
+            raise ValueError(f"{topic}: a block channel holds floats and float vectors only")
+        if flds[0].kind != "float":
+            raise ValueError(f"{topic}: a block channel's first field is its time [s] (a float)")
+        if not isinstance(rows_per_message, int) or rows_per_message < 1:
+            raise ValueError(f"{topic}: rows_per_message must be an int >= 1, got {rows_per_message!r}")
+        self._check_open()
+        if topic in self._channels:
+            raise ValueError(f"channel {topic!r} already exists in {str(self.path)!r}")
+        meta = {"quav_kind": "block", "quav_fields": json.dumps([f.to_json() for f in flds]),
+                "byte_order": "little", "rows_per_message": str(rows_per_message)}
+        if description:
+            meta["description"] = description
+        if units:
+            meta["units"] = json.dumps(dict(units))
+        with self._guard():
+            cid = self._mcap.register_channel(topic, BLOCK_ENCODING, 0, meta)
+        ch = BlockChannel(self, topic, cid, description, flds, rows_per_message)
+        self._channels[topic] = ch
+        return ch
+
     def pose_channel(self, topic: str, frame_id: str = "ned", quat_order: str = "wxyz",
                      description: str = "") -> PoseChannel:
         """``foxglove.PoseInFrame`` channel: ``ch.write(t, (x, y, z), quaternion)``.
@@ -444,8 +527,12 @@ class LogWriter:
             self._mcap.add_metadata(name, strings)
 
     def flush(self) -> None:
-        """Close the chunk in progress and write it out (readable even if the process dies)."""
+        """Close the chunk in progress and write it out (readable even if the process dies); block
+        channels write the rows they hold first."""
         self._check_open()
+        for ch in self._channels.values():
+            if type(ch) is BlockChannel:
+                ch.flush()
         with self._guard():
             self._mcap.flush()
 
@@ -462,12 +549,21 @@ class LogWriter:
         if self._closed:
             return
         try:
+            block_errors = []
+            for ch in self._channels.values():
+                if type(ch) is BlockChannel:
+                    try:
+                        ch.flush()
+                    except (ValueError, TypeError) as exc:     # a bad time in the last rows: say so, close
+                        block_errors.append(str(exc))
             with self._guard():
                 stats = {
                     "messages": json.dumps({t: ch.count for t, ch in self._channels.items()}),
                     "nonfinite": json.dumps({t: ch.nonfinite for t, ch in self._channels.items()}),
                     "nonfinite_total": str(self.nonfinite_count),
                 }
+                if block_errors:
+                    stats["block_errors"] = json.dumps(block_errors)
                 self._mcap.add_metadata(META_STATS, stats)
                 self._closed = True
                 for ch in self._channels.values():

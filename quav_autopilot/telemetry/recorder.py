@@ -7,6 +7,9 @@ Channels (one per signal group; vectors in NED / FRD, SI units, rad):
   /autopilot/control    thrust u_T [N], tau [N m], omega [rad/s], u (0..1), sigma_pos, sigma_att,
                         eta_d, eta_dot_d, saturated
   /autopilot/estimator  f_e [N] (world), tau_e [N m] (generalised), mass [kg]
+  /autopilot/reference_position  t, p (NED) of every control step's reference whatever the log rate,
+                        packed float64 rows (quav_telemetry.BlockChannel, one message per 1000 steps):
+                        the orchestrator scores the plant's true position against it
   /autopilot/pose       the estimate as foxglove.PoseInFrame (frame "ned", placed in a z-up world by /tf)
   /autopilot/reference_path  the planned path of each manoeuvre as foxglove.PosesInFrame, at its start
 """
@@ -21,6 +24,7 @@ ERRORS = {"t": "float", "pos": 3, "vel": 3, "att": 3, "att_rate": 3}
 CONTROL = {"t": "float", "thrust": "float", "tau": 3, "omega": 4, "u": 4, "sigma_pos": 3, "sigma_att": 3,
            "eta_d": 3, "eta_dot_d": 3, "saturated": "bool"}
 ESTIMATOR = {"t": "float", "f_e": 3, "tau_e": 3, "mass": "float"}
+REFERENCE_POSITION = {"t": "float", "p": 3}
 
 
 class ControlRecorder:
@@ -34,6 +38,9 @@ class ControlRecorder:
         self.estimator = log.channel("/autopilot/estimator", ESTIMATOR, description="wrench and mass estimates")
         self.pose = log.pose_channel("/autopilot/pose", description="estimated pose (foxglove.PoseInFrame, NED)")
         self.path = log.path_channel("/autopilot/reference_path", description="planned path of the manoeuvre")
+        self.reference = log.block_channel("/autopilot/reference_position", REFERENCE_POSITION,
+                                           description="reference position of every control step (packed float64)",
+                                           units={"t": "s", "p": "m NED"})
         log.frame_transform(0.0)
 
     def record_path(self, t: float, plan, step_s: float = 0.1) -> None:

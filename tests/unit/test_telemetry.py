@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import tracemalloc
@@ -471,3 +472,43 @@ def test_memory_stays_flat_over_200k_messages(tmp_path):
     assert rss1 - rss0 < 4_000_000, rss1 - rss0
     with open(path, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == 200_000
+
+
+def test_block_channel_rows_round_trip_in_packed_messages(tmp_path):
+    p = tmp_path / "b.mcap"
+    with LogWriter(p) as log:
+        b = log.block_channel("/x/pos", {"t": "float", "p": 3}, rows_per_message=4)
+        for k in range(10):
+            b.add(k * 1e-3, k + 0.1, -k / 3.0, float("nan") if k == 7 else 2.0 * k)
+        with pytest.raises(ValueError, match="4 values"):
+            b.add(1.0, 2.0)                         # a short row: refused, nothing appended
+        log.event("/x/events", 0.0, {"kind": "a"})
+    data = read_log(p)
+    assert data.count("/x/pos") == 3                 # 4 + 4 + the 2 flushed at close
+    s = data.series("/x/pos")
+    assert s["t"].tolist() == [k * 1e-3 for k in range(10)]
+    assert s["p"][:, 1].tolist() == [-k / 3.0 for k in range(10)]       # float64 exactly
+    assert math.isnan(s["p"][7, 2]) and s["p"][6, 2] == 12.0
+    assert data.times_ns("/x/pos").tolist() == [0, 4_000_000, 8_000_000]   # each message: its first row
+    assert data.block("/x/pos").shape == (10, 4)
+    with pytest.raises(LogReadError, match="block channel"):
+        next(data.messages("/x/pos"))
+    with pytest.raises(LogReadError, match="not a block channel"):
+        data.block("/x/events")
+    # mcap's own reader sees a valid file with a schemaless channel of that encoding
+    with open(p, "rb") as f:
+        chans = {c.topic: c for _s, c, _m in make_reader(f).iter_messages()}
+    assert chans["/x/pos"].message_encoding == "quav.f64le"
+
+
+def test_block_channel_declarations_are_checked(tmp_path):
+    with LogWriter(tmp_path / "b.mcap") as log:
+        with pytest.raises(ValueError, match="floats"):
+            log.block_channel("/a", {"t": "float", "mode": "str"})
+        with pytest.raises(ValueError, match="first field"):
+            log.block_channel("/a", {"p": 3, "t": "float"})
+        with pytest.raises(ValueError, match="rows_per_message"):
+            log.block_channel("/a", {"t": "float"}, rows_per_message=0)
+        log.block_channel("/a", {"t": "float"})
+        with pytest.raises(ValueError, match="already exists"):
+            log.block_channel("/a", {"t": "float"})
