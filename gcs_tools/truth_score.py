@@ -65,7 +65,8 @@ def align(t_truth, p_truth, t_ref, p_ref, offset_s: float = 0.0, gap_periods: fl
 
 
 def position_scores(t, err, ok, window: tuple[float | None, float | None] = (None, None)) -> dict:
-    """Peak and RMS of err (N, 3) where ok and t is in [window]: per axis (``peak.pos``, ``rms.pos``), of
+    """Peak and RMS of err (N, 3) where ok and t is in [window) (as the autopilot's mission statistics,
+    which end before the step that closes them; an open end includes the last sample): per axis (``peak.pos``, ``rms.pos``), of
     the norm (``peak_m``, ``rms_m``), when the peak was (``peak_time_s``), ``samples``."""
     t = np.asarray(t, dtype=float)
     err = np.asarray(err, dtype=float)
@@ -73,7 +74,7 @@ def position_scores(t, err, ok, window: tuple[float | None, float | None] = (Non
     if window[0] is not None:
         sel &= t >= window[0] - 1e-9
     if window[1] is not None:
-        sel &= t <= window[1] + 1e-9
+        sel &= t < window[1] - 1e-9
     n = int(sel.sum())
     if n == 0:
         return {"samples": 0}

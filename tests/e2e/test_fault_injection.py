@@ -103,6 +103,20 @@ def test_a_timeline_of_every_fault_group_acts_at_its_steps_and_the_flight_goes_o
     assert ps["faults"]["active"] == ["wind.body.2"]
     # the truth never left the short mission's path by more than a few centimetres
     assert s["truth_check"]["judged"] and s["truth_check"]["max_position_error_m"] < 0.05
+    # scored at the full rate over the mission the autopilot's own numbers cover: one truth sample per
+    # control step, and in lockstep the estimate-based peaks are the truth's to the wire's resolution
+    tr = s["truth"]
+    assert tr["source"] == "full rate" and tr["rate_hz"] == pytest.approx(1000.0)
+    assert tr["samples"] == s["samples"]
+    assert tr["peak"]["pos"] == pytest.approx(s["peak"]["pos"], abs=1e-5)
+    assert tr["rms"]["pos"] == pytest.approx(s["rms"]["pos"], abs=1e-5)
+    # per fault: the truth after its onset, and the estimator against the true wrench while it acts
+    by_id = {f["id"]: f for f in s["faults"]["faults"]}
+    assert len(by_id) == 5 and all(f["truth_after_onset"]["peak_m"] <= tr["peak_m"] + 1e-12
+                                   for f in by_id.values())
+    force = by_id["loss"]["estimator"]["force"]
+    # the withheld thrust (30 % of rotor 2, about 0.5-0.7 N) is found within a few estimator time constants
+    assert 0.4 < force["true_peak"] < 1.0 and force["settle_s"] is not None and 0.05 < force["settle_s"] < 0.4
 
 
 def test_faults_injected_and_cleared_live_over_zenoh_act_from_the_next_step(tmp_path):

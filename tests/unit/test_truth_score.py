@@ -52,7 +52,7 @@ def test_a_gap_in_the_reference_and_a_window_leave_samples_out():
     ref, ok = ts.align(t, ref_at(t) + DELTA, t_ref, ref_at(t_ref))
     assert not ok[201:400].any() and ok[:201].all() and ok[400:].all()
     s = ts.position_scores(t, ref_at(t) + DELTA - ref, ok, (0.5, 0.6))
-    assert s["samples"] == 101 and s["peak"]["pos"] == pytest.approx(np.abs(DELTA).tolist(), abs=1e-12)
+    assert s["samples"] == 100 and s["peak"]["pos"] == pytest.approx(np.abs(DELTA).tolist(), abs=1e-12)
     assert ts.position_scores(t, np.zeros((1001, 3)), ok, (0.25, 0.35)) == {"samples": 0}
     with pytest.raises(ValueError):
         ts.align(t, ref_at(t), t_ref[:1], ref_at(t_ref[:1]))
@@ -87,7 +87,7 @@ def test_the_truth_block_is_at_the_full_rate_when_both_logs_have_the_records(tmp
     _logs(tmp_path, full=True, offset=0.5)
     b = ts.truth_block(tmp_path, 0.5, (1.0, 2.0))
     assert b["judged"] and b["source"] == "full rate" and "fallback" not in b
-    assert b["rate_hz"] == pytest.approx(1000.0) and b["samples"] == 1001
+    assert b["rate_hz"] == pytest.approx(1000.0) and b["samples"] == 1000
     assert b["peak"]["pos"] == pytest.approx(np.abs(DELTA).tolist(), abs=1e-9)
     assert b["rms"]["pos"] == pytest.approx(np.abs(DELTA).tolist(), abs=1e-9)
 
