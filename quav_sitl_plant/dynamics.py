@@ -184,7 +184,7 @@ class Plant:
         "_wrench", "_w_on", "_k_on", "_fex", "_fey", "_fez", "_tbx", "_tby", "_tbz",
         "_te", "_te1", "_te2", "_te3",
         # faults (set_rotor_faults, set_fault_wrench): rotor speed rules, effectiveness, per-rotor lag, extra wrench, mass
-        "_rf", "_eff", "_a4", "_ah4", "_xf_on", "_xfx", "_xfy", "_xfz", "_xtx", "_xty", "_xtz", "_m0",
+        "_rf", "_eff", "_eff_sqrt", "_a4", "_ah4", "_xf_on", "_xfx", "_xfy", "_xfz", "_xtx", "_xty", "_xtz", "_m0",
     )
 
     def __init__(self, vehicle: VehicleParams, dt: float = 0.001, integrator: str = "rk4", *,
@@ -214,7 +214,7 @@ class Plant:
         self._a4 = (self._a,) * 4
         self._ah4 = (self._ah,) * 4
         self._rf = None
-        self._eff = None
+        self._eff = self._eff_sqrt = None
         self._xf_on = False
         self._xfx = self._xfy = self._xfz = self._xtx = self._xty = self._xtz = 0.0
         self._m0 = v.mass
@@ -338,6 +338,7 @@ class Plant:
             return
         self._rf = rotor if rotor.any_speed else None
         self._eff = None if rotor.effectiveness == [1.0, 1.0, 1.0, 1.0] else tuple(rotor.effectiveness)
+        self._eff_sqrt = None if self._eff is None else tuple(math.sqrt(e) for e in self._eff)
         taus = [self.vehicle.motor_tau if lag is None else lag for lag in rotor.lag]
         dt = self.dt
         self._a4 = tuple(math.exp(-dt / tau) if tau > 0.0 else 0.0 for tau in taus)
@@ -792,9 +793,22 @@ class Plant:
 
     def _effective_speeds(self) -> Vec4:
         """Rotor speeds scaled so that their squares carry each rotor's effectiveness."""
-        eff = self._eff
-        r = self._r
-        return r if eff is None else tuple(w * math.sqrt(e) for w, e in zip(r, eff))
+        if self._eff is None:
+            return self._r
+        r1, r2, r3, r4 = self._r
+        s1, s2, s3, s4 = self._eff_sqrt
+        return (r1 * s1, r2 * s2, r3 * s3, r4 * s4)
+
+    @property
+    def effective_rotor_speeds(self) -> Vec4:
+        """Rotor speeds [rad/s] scaled so that c_t * omega^2 is each rotor's delivered thrust (its
+        effectiveness under a rotor fault; the speeds themselves otherwise)."""
+        return self._effective_speeds()
+
+    @property
+    def mass(self) -> float:
+        """The mass [kg] now (a payload fault's included)."""
+        return self._m
 
     @property
     def thrust(self) -> float:

@@ -139,7 +139,7 @@ class HilLink:
         self.sensor_link = None             # LinkChannel of the sensor stream, while a link fault acts
         self.actuator_link = None           # LinkChannel of the commands, while a link fault acts
         self.fault_events: list[dict] = []  # transitions not yet logged (the runner drains them)
-        self._exact_sf = False              # faults act: the plant's own specific force, not the fast one
+        self._exact_sf = False              # faults act: the specific force from the plant's faulted terms
         self._applied = _ZERO4              # the command a faulted actuator link last let through
 
     # ------------------------------------------------------------------ outgoing
@@ -154,8 +154,9 @@ class HilLink:
         p = self.plant
         x = p.state
         t_us = p.step_count * self.dt_us
-        if self._exact_sf:                  # rotor faults, fault wrenches or a payload act
-            sf = p.specific_force_body
+        if self._exact_sf:                  # faults act: the delivered thrust, the mass, the fault forces
+            sf = specific_force_body(x, p.effective_rotor_speeds, p.held or p.on_ground, p.external_force_world,
+                                     self._ct, p.mass, self._g)
         else:
             sf = specific_force_body(x, p.rotor_speeds, p.held or p.on_ground,
                                      p.external_force_world if p.wrench_active else None,

@@ -373,27 +373,39 @@ class SensorSuite:
         """HIL_SENSOR values through the live faults' channels: a unit that is off this sample has its
         fields_updated bits cleared (its values are the last it reported)."""
         ch = self.channels
-        out = {}
-        for unit, value, mask in (("accel", a, ACCEL_BITS), ("gyro", w, GYRO_BITS), ("mag", m, MAG_BITS)):
-            c = ch.get(unit)
-            if c is not None and bits & mask:
-                v = c.apply(t, value)
-                if v is None:
-                    bits &= ~mask
-                    v = self._reported.get(unit, value)
-                value = v
-            out[unit] = value
-        c = ch.get("baro")
+        rep = self._reported
+        get = ch.get
+        c = get("accel")
+        if c is not None and bits & ACCEL_BITS:
+            v = c.apply(t, a)
+            if v is None:
+                bits &= ~ACCEL_BITS
+                v = rep.get("accel", a)
+            a = v
+        c = get("gyro")
+        if c is not None and bits & GYRO_BITS:
+            v = c.apply(t, w)
+            if v is None:
+                bits &= ~GYRO_BITS
+                v = rep.get("gyro", w)
+            w = v
+        c = get("mag")
+        if c is not None and bits & MAG_BITS:
+            v = c.apply(t, m)
+            if v is None:
+                bits &= ~MAG_BITS
+                v = rep.get("mag", m)
+            m = v
+        c = get("baro")
         if c is not None and bits & BARO_BITS:
             v = c.apply(t, (p,))
             if v is None:
                 bits &= ~BARO_BITS
-                p, palt = self._reported.get("baro", (p, palt))
+                p, palt = rep.get("baro", (p, palt))
             else:
                 p = v[0]
                 palt = isa_altitude_m(p) if p == p and p > 0.0 else p
-        self._reported.update(out, baro=(p, palt))
-        a, w, m = out["accel"], out["gyro"], out["mag"]
+        rep["accel"], rep["gyro"], rep["mag"], rep["baro"] = a, w, m, (p, palt)
         return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
 
     def _imu_slow(self, x: tuple, sf: tuple) -> None:

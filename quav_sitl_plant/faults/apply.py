@@ -21,6 +21,7 @@ class PlantFaults:
         self.c_lin, self.c_quad = vehicle.drag_linear, vehicle.drag_quadratic
         self.g = vehicle.g
         self._dynamic = False
+        self._com_on = False            # a payload off the centre of mass: its weight's lever
         self._version = schedule.version
         self.force_world = (0.0, 0.0, 0.0)
         self.torque_body = (0.0, 0.0, 0.0)
@@ -39,7 +40,8 @@ class PlantFaults:
             self._version = sch.version
             plant.set_rotor_faults(sch.rotor if sch.active else None)
             w = sch.wrench
-            self._dynamic = sch.wind is not None or not w.constant or w.com_moment != (0.0, 0.0, 0.0)
+            self._com_on = w.com_moment != (0.0, 0.0, 0.0)
+            self._dynamic = sch.wind is not None or not w.constant or self._com_on
             if not self._dynamic:
                 self.wind, self.drag_body = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
                 self._set_wrench(plant, w.at(plant.t), None)
@@ -52,15 +54,16 @@ class PlantFaults:
         sch = self.schedule
         if moving is not None:
             x = moving.state
-            q = x[6], x[7], x[8], x[9]
-            if sch.wrench.com_moment != (0.0, 0.0, 0.0):
-                px, py, pz = sch.wrench.payload_torque_body(to_body(*q, 0.0, 0.0, self.g))
+            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+            if self._com_on:
+                px, py, pz = sch.wrench.payload_torque_body(to_body(qw, qx, qy, qz, 0.0, 0.0, self.g))
                 tx, ty, tz = tx + px, ty + py, tz + pz
-            if sch.wind is not None:
-                wn, we, wd = self.wind = sch.wind.step()
-                vb = to_body(*q, x[3] - wn, x[4] - we, x[5] - wd)
-                self.drag_body = drag_force_body(vb, self.c_lin, self.c_quad)
-                dx, dy, dz = to_world(*q, *self.drag_body)
+            wind = sch.wind
+            if wind is not None:
+                wn, we, wd = self.wind = wind.step()
+                vb = to_body(qw, qx, qy, qz, x[3] - wn, x[4] - we, x[5] - wd)
+                self.drag_body = db = drag_force_body(vb, self.c_lin, self.c_quad)
+                dx, dy, dz = to_world(qw, qx, qy, qz, db[0], db[1], db[2])
                 fx, fy, fz = fx + dx, fy + dy, fz + dz
         self.force_world, self.torque_body = (fx, fy, fz), (tx, ty, tz)
         plant.set_fault_wrench(self.force_world, self.torque_body, sch.wrench.mass_kg)

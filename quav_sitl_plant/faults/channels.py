@@ -10,6 +10,7 @@ from collections import deque
 from typing import Sequence
 
 from .catalogue import Fault
+from .wind import gauss_stream
 
 NAN = float("nan")
 
@@ -29,13 +30,17 @@ class SensorChannel:
         self.fix_lost = False
         self.jump = (0.0, 0.0, 0.0)
         self.degrade: tuple[int, int] | None = None       # (fix_type, satellites)
+        self._normal: dict[str, object] = {}              # fault id -> its rng's gauss draws (gauss_stream)
 
     def add(self, fault: Fault, t: float, rng: random.Random) -> None:
         self.faults.append((fault, t, rng))
+        if fault.kind == "sensor_noise":
+            self._normal[fault.id] = gauss_stream(rng).__next__
         self._refresh()
 
     def remove(self, fault_id: str) -> None:
         self.faults = [f for f in self.faults if f[0].id != fault_id]
+        self._normal.pop(fault_id, None)
         self._refresh()
 
     def _refresh(self) -> None:
@@ -88,8 +93,9 @@ class SensorChannel:
                     out[i] += r[i] * dt
             elif k == "sensor_noise":
                 s = f.params["sigma"]
+                normal = self._normal[f.id]          # rng.gauss(0.0, s)'s numbers, drawn cheaper
                 for i in range(n):
-                    out[i] += rng.gauss(0.0, s)
+                    out[i] += 0.0 + normal() * s
             elif k == "sensor_garbage":
                 garbage = (f, rng)
         if garbage is not None:

@@ -21,6 +21,7 @@ from .channels import LinkChannel, SensorChannel
 from .effects import RotorFaults, WrenchFaults
 from .wind import Wind
 
+_INF = float("inf")
 MAX_FAULTS = 64           # pending + active: a bound on what a request can make the plant carry
 
 
@@ -47,6 +48,8 @@ class FaultSchedule:
         self.links: dict[str, LinkChannel] = {}
         self.released_frames: dict[str, list] = {}   # frames a cleared link fault still held, by direction
         self.version = 0                # bumped on every change of the active set, however it came
+        self._next_off = _INF           # the earliest end of an active fault (the step looks only at it)
+        self._ready_wind: dict[str, Wind] = {}   # wind faults' models, built when scheduled
         for f in faults:
             self._add(f, live=False)
 
@@ -60,10 +63,19 @@ class FaultSchedule:
             fault = dataclasses.replace(fault, id=f"{fault.kind}.{fault.target}.{self._n}")
         if fault.id in self.active or any(p.id == fault.id for p, _ in self.pending):
             raise FaultError("fault", "id", f"a fault named {fault.id!r} is already pending or active")
+        if fault.kind == "wind":
+            # built now, not at the onset: its filters' discretisation (and numpy / scipy's import) takes
+            # long enough to stall a step (about a second on a loaded machine); its draws are its own
+            self._ready_wind[fault.id] = self._make_wind(fault)
         self.pending.append((fault, live))
         if live:
             self._live_t0[fault.id] = t_now
         return fault
+
+    def _make_wind(self, fault: Fault) -> Wind:
+        p = fault.params
+        return Wind(p["mean_ned"], p["gust_sigma"], p["altitude_m"], self.dt,
+                    seed=hash_seed(self.seed, fault.id), fault_id=fault.id)
 
     def inject(self, fault: Fault, t_now: float) -> Fault:
         """A live request, arrived at plant time t_now: acts from the first step at or after
@@ -75,6 +87,7 @@ class FaultSchedule:
         for i, (f, _) in enumerate(self.pending):
             if f.id == fault_id:
                 del self.pending[i]
+                self._ready_wind.pop(fault_id, None)
                 self._event(t_now, "cancelled", f)
                 return f
         a = self.active.get(fault_id)
@@ -102,7 +115,7 @@ class FaultSchedule:
         A tiny tolerance keeps an onset that lands on a step boundary on that step despite rounding."""
         changed = False
         eps = 1e-9
-        if self.active:
+        if self.active and t >= self._next_off - eps:
             for a in list(self.active.values()):
                 if a.t_off is not None and t >= a.t_off - eps:
                     self._deactivate(a, t, "expired")
@@ -137,6 +150,7 @@ class FaultSchedule:
     def _rebuild(self) -> None:
         """Effects from the active set (on a change only: the step reads them as plain attributes)."""
         self.version += 1
+        self._next_off = min((a.t_off for a in self.active.values() if a.t_off is not None), default=_INF)
         rotor, wrench, wind = [], [], None
         sensors: dict[str, SensorChannel] = {}
         links: dict[str, LinkChannel] = {}
@@ -154,9 +168,7 @@ class FaultSchedule:
         if wind is None:
             self.wind = None
         elif self.wind is None or self.wind.fault_id != wind.fault.id:
-            p = wind.fault.params
-            self.wind = Wind(p["mean_ned"], p["gust_sigma"], p["altitude_m"], self.dt,
-                             seed=hash_seed(self.seed, wind.fault.id), fault_id=wind.fault.id)
+            self.wind = self._ready_wind.pop(wind.fault.id, None) or self._make_wind(wind.fault)
         # channels keep their state (stuck values, queues) across changes of other faults
         for a in self.active.values():
             f = a.fault

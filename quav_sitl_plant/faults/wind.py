@@ -27,6 +27,25 @@ import math
 import random
 
 FT = 0.3048
+_TWOPI = 2.0 * math.pi
+
+
+def gauss_stream(rng: random.Random):
+    """The numbers rng.gauss(0.0, 1.0) would return, in the same order, as an iterator: the same pairs of
+    rng.random() through the same Box-Muller formula (random.Random.gauss's own), without the method call
+    and the argument handling each number costs there (the plant draws several a step). It takes over rng's
+    normal draws: rng.gauss must not be called while the stream is in use."""
+    z = rng.gauss_next
+    rng.gauss_next = None
+    if z is not None:
+        yield z
+    rand = rng.random
+    cos, sin, log, sqrt = math.cos, math.sin, math.log, math.sqrt
+    while True:
+        x2pi = rand() * _TWOPI
+        g2rad = sqrt(-2.0 * log(1.0 - rand()))
+        yield cos(x2pi) * g2rad
+        yield sin(x2pi) * g2rad
 
 
 def dryden_scales(altitude_m: float, sigma_h: float) -> tuple[float, float, float, float]:
@@ -109,13 +128,18 @@ class DrydenAxis:
         self.x2 = float(x[1]) if self.order == 2 else 0.0
 
     def step(self, rng: random.Random) -> float:
-        gauss = rng.gauss
+        """One step driven by rng.gauss(0.0, 1.0)."""
+        return self.advance(lambda: rng.gauss(0.0, 1.0))
+
+    def advance(self, normal) -> float:
+        """One step driven by normal(), a standard normal draw per call (see gauss_stream)."""
         if self.order == 1:
-            self.x1 = self.phi[0] * self.x1 + self.chol[0] * gauss(0.0, 1.0)
+            self.x1 = self.phi[0] * self.x1 + self.chol[0] * normal()
             return self.x1
         p00, p01, p10, p11 = self.phi
         l00, _, l10, l11 = self.chol
-        n1, n2 = gauss(0.0, 1.0), gauss(0.0, 1.0)
+        n1 = normal()
+        n2 = normal()
         x1, x2 = self.x1, self.x2
         self.x1 = p00 * x1 + p01 * x2 + l00 * n1
         self.x2 = p10 * x1 + p11 * x2 + l10 * n1 + l11 * n2
@@ -140,6 +164,7 @@ class Wind:
                          DrydenAxis(s_w, l_w, speed, dt, 2))
             for ax in self.axes:
                 ax.start_stationary(self.rng)
+        self._normal = gauss_stream(self.rng).__next__     # the same draws as rng.gauss, cheaper
         self.gust = (0.0, 0.0, 0.0)
 
     def step(self) -> tuple[float, float, float]:
@@ -147,7 +172,27 @@ class Wind:
         m = self.mean
         if self.axes is None:
             return m
-        u, v, w = (ax.step(self.rng) for ax in self.axes)
+        normal = self._normal
+        au, av, aw = self.axes
+        # DrydenAxis.advance of u (first order), v and w (second order), written out: the plant does this
+        # every step, and the same operations in the same order give the same numbers
+        u = au.x1 = au.phi[0] * au.x1 + au.chol[0] * normal()
+        p00, p01, p10, p11 = av.phi
+        l00, _, l10, l11 = av.chol
+        n1 = normal()
+        n2 = normal()
+        x1, x2 = av.x1, av.x2
+        x1n = av.x1 = p00 * x1 + p01 * x2 + l00 * n1
+        x2n = av.x2 = p10 * x1 + p11 * x2 + l10 * n1 + l11 * n2
+        v = av.c[0] * x1n + av.c[1] * x2n
+        p00, p01, p10, p11 = aw.phi
+        l00, _, l10, l11 = aw.chol
+        n1 = normal()
+        n2 = normal()
+        x1, x2 = aw.x1, aw.x2
+        x1n = aw.x1 = p00 * x1 + p01 * x2 + l00 * n1
+        x2n = aw.x2 = p10 * x1 + p11 * x2 + l10 * n1 + l11 * n2
+        w = aw.c[0] * x1n + aw.c[1] * x2n
         g = (self.cu * u - self.su * v, self.su * u + self.cu * v, w)
         self.gust = g
         return (m[0] + g[0], m[1] + g[1], m[2] + g[2])

@@ -174,3 +174,40 @@ def test_a_fault_cleared_between_steps_leaves_the_plant_nominal_from_the_next_st
     pf.schedule.clear("rotor_loss.rotor1.1", plant.t)          # a live request, outside advance()
     assert pf.before_step(plant) and not plant.rotor_faults_active
     assert [e["event"] for e in pf.schedule.drain_events()] == ["injected", "cleared"]
+
+
+def test_the_accelerometer_under_physical_faults_reads_the_plants_own_specific_force():
+    """The HIL link's cheap specific force (delivered thrust, current mass, fault forces) is the plant's."""
+    from quav_sitl_plant.sensors import specific_force_body
+    plant, pf = flying({"kind": "rotor_loss", "target": "rotor2", "params": {"loss": 0.4}},
+                       {"kind": "payload", "params": {"mass_kg": 0.1, "com_body": [0.02, 0.0, 0.0]}},
+                       {"kind": "wind", "params": {"mean_ned": [4.0, 1.0, 0.0], "gust_sigma": 1.0}},
+                       {"kind": "wrench_sine", "params": {"force_world": [0.2, -0.1, 0.3], "freq_hz": 2.0}})
+    run(plant, pf, 300, (W * 1.05, W * 0.95, W, W * 1.02))
+    assert plant.rotor_faults_active and plant.mass == pytest.approx(V.mass + 0.1)
+    fast = specific_force_body(plant.state, plant.effective_rotor_speeds, False, plant.external_force_world,
+                               V.c_t, plant.mass, V.g)
+    assert fast == pytest.approx(plant.specific_force_body, rel=1e-12, abs=1e-12)
+    assert abs(fast[2] - specific_force_body(plant.state, plant.rotor_speeds, False, plant.external_force_world,
+                                             V.c_t, plant.mass, V.g)[2]) > 0.1     # the loss is in it
+
+
+def test_the_faults_gaussian_stream_draws_exactly_what_rng_gauss_would():
+    import random
+    from quav_sitl_plant.faults.wind import gauss_stream
+    a, b = random.Random(3), random.Random(3)
+    a.gauss(0.0, 1.0)
+    b.gauss(0.0, 1.0)                    # an odd number drawn: the pair's second one is cached
+    normal = gauss_stream(b).__next__
+    assert [a.gauss(0.0, 1.0) for _ in range(1001)] == [normal() for _ in range(1001)]
+
+
+def test_the_winds_step_is_its_dryden_axes_driven_by_rng_gauss():
+    import random
+    from quav_sitl_plant.faults.wind import Wind
+    fast, ref = Wind((5, 1, 0), 2.0, 3.0, 0.001, seed=11), Wind((5, 1, 0), 2.0, 3.0, 0.001, seed=11)
+    rng = ref.rng
+    for _ in range(2000):
+        u, v, w = (ax.step(rng) for ax in ref.axes)
+        g = (ref.cu * u - ref.su * v, ref.su * u + ref.cu * v, w)
+        assert fast.step() == (5.0 + g[0], 1.0 + g[1], 0.0 + g[2])
