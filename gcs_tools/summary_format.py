@@ -9,12 +9,29 @@ def format_summary(s: dict) -> str:
     for extra in ("transport", "sim_s", "wall_s"):
         if extra in s:
             lines[-1] += f"  {extra} {s[extra]}"
-    lines.append(f"{'':14}{'x / roll':>12}{'y / pitch':>12}{'z / yaw':>12}")
+    sitl_truth = (s.get("truth") or {}).get("source") not in (None, "offline")
+    head = "estimate-ref" if sitl_truth else ""          # two processes: the autopilot's claims
+    lines.append(f"{head:14}{'x / roll':>12}{'y / pitch':>12}{'z / yaw':>12}")
     for group, unit in (("pos", "m"), ("vel", "m/s"), ("att", "rad")):
         lines.append(f"peak {group:<4}{unit:>5}" + "".join(f"{v:12.3e}" for v in s["peak"][group]))
         lines.append(f"rms  {group:<4}{unit:>5}" + "".join(f"{v:12.3e}" for v in s["rms"][group]))
     for group in ("pos", "att"):
         lines.append(f"peak>2s {group:<6}" + "".join(f"{v:12.3e}" for v in s["after_2s_peak"][group]))
+    truth = s.get("truth") or {}
+    if truth.get("judged") and truth.get("samples") and truth.get("source") != "offline":
+        # the lines above are the autopilot's estimate minus its reference; these, the plant's truth
+        lines.append(f"truth pos (plant - reference, {truth['source']}, {truth['samples']} samples):")
+        lines.append(f"peak pos{'m':>6}" + "".join(f"{v:12.3e}" for v in truth["peak"]["pos"]))
+        lines.append(f"rms  pos{'m':>6}" + "".join(f"{v:12.3e}" for v in truth["rms"]["pos"]))
+    for f in (s.get("faults") or {}).get("faults", []):
+        tr, est = f.get("truth_after_onset") or {}, (f.get("estimator") or {}).get("force") or {}
+        line = f"fault {f['id']} ({f['kind']} {f['target']}) from {f['on_s']:.3f} s:"
+        if tr.get("samples"):
+            line += f" truth peak {tr['peak_m']:.3e} m rms {tr['rms_m']:.3e} m"
+        if est:
+            settle = "never" if est["settle_s"] is None else f"{est['settle_s']:.3f} s"
+            line += f"; f_hat error peak {est['peak']:.3e} N, within 5 % after {settle}"
+        lines.append(line)
     lines.append("thrust [N] %.4f .. %.4f   rotors [rad/s] %.2f .. %.2f" % (*s["thrust_n"], *s["rotor_rad_s"]))
     f = s["final"]
     lines.append("final f_e [N] " + " ".join(f"{v:.4f}" for v in f["f_e"]) + "   tau_e [N m] "
