@@ -5,7 +5,8 @@ Each configuration flies the same short mission (a line and back, S1 paper start
 100 Hz) with `quav-sitl run` in its own process tree; the other commit's tree is unpacked with `git archive`
 into a temporary folder and put first on PYTHONPATH, so the same venv runs its code. Configurations are
 alternated round by round so that a change in the shared machine's load hits all of them alike; the
-real-time factor is the mission's vehicle seconds over its wall seconds (summary.json). Also printed: the
+real-time factor is the mission's vehicle seconds over its wall seconds (summary.json), beside the plant's
+own work per step (its STATS line's step_us: reply in to sample out, the faults' share). Also printed: the
 cost of one row appended to a packed block channel (the per-step truth / reference record).
 
 The issue's targets: no fault unchanged within noise against the commit before; ten active faults cost at
@@ -97,8 +98,9 @@ def fly(code: Path, scenario: Path, mission: Path, out: Path) -> dict:
         s = json.loads((out / "summary.json").read_text())
     except (OSError, ValueError):
         return {"error": f"exit {r.returncode}: {r.stderr[-400:]}"}
+    step = ((s.get("plant_stats") or {}).get("step_us") or {})
     return {"rtf": s.get("real_time_factor"), "outcome": (s.get("outcome") or {}).get("name"),
-            "wall_s": s.get("wall_s"), "sim_s": s.get("sim_s")}
+            "wall_s": s.get("wall_s"), "sim_s": s.get("sim_s"), "plant_step_us": step.get("p50")}
 
 
 def block_add_cost(n: int = 200_000) -> float:
@@ -137,11 +139,14 @@ def main(argv=None) -> int:
                 res = fly(code, sc, mission, tmp / f"{r}-{len(runs[name])}-{name.replace(' ', '_')}")
                 runs[name].append(res)
                 if not a.json:
-                    print(f"round {r + 1} {name:>20s}: " + (f"{res['rtf']:.2f}x ({res['outcome']})" if "rtf" in res
+                    print(f"round {r + 1} {name:>20s}: " + (f"{res['rtf']:.2f}x ({res['outcome']}), plant step "
+                                                          f"p50 {res['plant_step_us']} us" if "rtf" in res
                                                           else res["error"]), flush=True)
     med = {k: statistics.median([x["rtf"] for x in v if x.get("rtf")] or [float("nan")]) for k, v in runs.items()}
+    step = {k: statistics.median([x["plant_step_us"] for x in v if x.get("plant_step_us")] or [float("nan")])
+            for k, v in runs.items()}
     ref = med["no fault"]
-    report = {"mission_s": a.seconds, "rounds": a.rounds, "median_rtf": med,
+    report = {"mission_s": a.seconds, "rounds": a.rounds, "median_rtf": med, "median_plant_step_us": step,
               "ratio_to_no_fault": {k: v / ref for k, v in med.items()},
               "block_add_us": block_add_cost(), "runs": runs}
     if a.json:
@@ -149,7 +154,8 @@ def main(argv=None) -> int:
         return 0
     print(f"\nlockstep UDP, {a.seconds:g} s mission, median of {a.rounds} alternated rounds:")
     for k, v in med.items():
-        print(f"  {k:>20s}: {v:6.2f}x real time   ratio to no fault {v / ref:.3f}")
+        print(f"  {k:>20s}: {v:6.2f}x real time   ratio to no fault {v / ref:.3f}   "
+              f"plant step (reply in -> sample out) p50 {step[k]:.1f} us")
     print(f"  ten faults / no fault = {med['ten faults'] / ref:.3f} (target >= 0.90)")
     print(f"  one row appended to a block channel: {report['block_add_us']:.2f} us")
     return 0

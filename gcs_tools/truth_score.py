@@ -18,9 +18,12 @@ the reference sample at its very time (none while disarmed or idle: nothing is j
 Frames of the estimator comparison: force in world NED on both sides; torque in the estimator's
 generalised (ZYX Euler) coordinates, tau_gen = Q(eta)^T tau_body, the plant's body torque turned with
 the true attitude. The true disturbance is what the estimator's nominal model leaves out: the plant's
-f_ext (world) and tau_ext (body), the thrust faulted rotors withhold (acting along body +z, down, since
-the thrust acts along -z) and their torque (minus deficit_torque), and a mass the nominal model lacks
-(mismatch or payload: (m - m_nominal)(g e3 - a), a from the true velocity).
+f_ext (world) and tau_ext (body); the rotors' wrench the model computes from the commanded speeds minus the
+one the plant delivers (its logged thrust and rotor torque: every rotor fault, a speed limit and the motor
+lag: /plant/wrench's `commanded` speeds against its `thrust` and `torque`; the thrust shortfall acts along
+body +z, down, since thrust acts along -z; an older log without `commanded`: the plant's deficit_thrust /
+deficit_torque, effectiveness faults only); and a mass the
+model lacks (mismatch or payload: (m - m_nominal)(g e3 - a), a from the true velocity).
 
 The numeric cores (`align`, `position_scores`, `true_disturbance`, `estimator_scores`) take arrays and
 do no I/O; `truth_block` and `fault_blocks` read the logs of a run directory.
@@ -102,15 +105,29 @@ def body_z_world(q):
     return np.stack([2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)], axis=1)
 
 
-def true_disturbance(f_ext, tau_ext, deficit_thrust, deficit_torque, q, eta, extra_mass=None, accel=None,
+def true_disturbance(f_ext, tau_ext, thrust_short, torque_extra, q, eta, extra_mass=None, accel=None,
                      g: float = 9.81):
-    """(force (N, 3) world NED, torque (N, 3) generalised) the estimator should find (module doc)."""
-    f = np.asarray(f_ext, dtype=float) + np.asarray(deficit_thrust, dtype=float)[:, None] * body_z_world(q)
+    """(force (N, 3) world NED, torque (N, 3) generalised) the estimator should find (module doc):
+    thrust_short [N] is the thrust the estimator's model counts on minus what the rotors deliver (it acts
+    along body +z), torque_extra [N m] body what they deliver minus what the model counts on."""
+    f = np.asarray(f_ext, dtype=float) + np.asarray(thrust_short, dtype=float)[:, None] * body_z_world(q)
     if extra_mass is not None:
         a = np.asarray(accel, dtype=float)
         f = f + np.asarray(extra_mass, dtype=float)[:, None] * (np.array([0.0, 0.0, g]) - a)
-    tau = q_transpose_times(eta, np.asarray(tau_ext, dtype=float) - np.asarray(deficit_torque, dtype=float))
+    tau = q_transpose_times(eta, np.asarray(tau_ext, dtype=float) + np.asarray(torque_extra, dtype=float))
     return f, tau
+
+
+def rotor_gap(omega_cmd, thrust, torque, c_t: float, c_q: float, arm: float):
+    """(thrust_short (N,), torque_extra (N, 3)): the rotors' wrench the model computes from the commanded
+    speeds omega_cmd (N, 4) [rad/s] ("+" layout, as quav_sitl_plant/rotors.py) against the delivered one
+    (the plant's logged thrust and rotor torque): every rotor fault, a speed limit or a lag included."""
+    s = np.asarray(omega_cmd, dtype=float) ** 2
+    t_model = c_t * s.sum(axis=1)
+    lct = arm * c_t
+    tau_model = np.stack([lct * (s[:, 3] - s[:, 1]), lct * (s[:, 0] - s[:, 2]),
+                          c_q * (s[:, 1] + s[:, 3] - s[:, 0] - s[:, 2])], axis=1)
+    return t_model - np.asarray(thrust, dtype=float), np.asarray(torque, dtype=float) - tau_model
 
 
 def _settle(t, err_norm, tol, t_on):
@@ -267,7 +284,16 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
             q, eta = interp_rows(tw, ttr, tr["q"]), interp_rows(tw, ttr, tr["eta"])
             acc = np.gradient(np.asarray(tr["v"], dtype=float), ttr, axis=0) if len(ttr) > 2 else np.zeros((len(ttr), 3))
             intervals = _fault_intervals(events, float(tw[-1]))
-            f_true, tau_true = true_disturbance(w["f_ext"], w["tau_ext"], w["deficit_thrust"], w["deficit_torque"],
+            model = _model(ap) or tuple(float(veh.get(k) or 0.0) for k in ("c_t", "c_q", "arm"))
+            if "commanded" in w and all(model):
+                # the speeds the autopilot asked for over each step, as the plant received them, against
+                # what its rotors delivered: the estimator's model counts on the former
+                short, extra = rotor_gap(w["commanded"], w["thrust"], w["torque"], *model)
+                gap_source = "commanded rotor speeds against the delivered thrust and torque"
+            else:
+                short, extra = w["deficit_thrust"], -np.asarray(w["deficit_torque"], dtype=float)
+                gap_source = "the plant's rotor deficit (a log without commanded speeds)"
+            f_true, tau_true = true_disturbance(w["f_ext"], w["tau_ext"], short, extra,
                                                 q, eta, _extra_mass(tw, intervals, m_plant, m_nom),
                                                 interp_rows(tw, ttr, acc), g)
             inside = (tw >= te[0]) & (tw <= te[-1])      # only where the autopilot estimated
@@ -284,7 +310,19 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
             r["estimator"] = estimator_scores(*est, f["on_s"], f["off_s"])
         res.append(r)
     return {"judged": True, "estimator_rate_hz": None if est is None else _rate(est[0]),
+            "rotors": None if est is None else gap_source,
             "frames": "force world NED; torque generalised (Euler) coordinates, Q(eta)^T tau_body", "faults": res}
+
+
+def _model(ap_log) -> tuple[float, float, float] | None:
+    """(c_t, c_q, arm) of the autopilot's model (its controller metadata), or None."""
+    try:
+        raw = ap_log.metadata.get("controller", {}).get("model")
+        m = json.loads(raw) if isinstance(raw, str) else None
+        vals = tuple(float(m[k]) for k in ("c_t", "c_q", "arm"))
+        return vals if all(math.isfinite(v) for v in vals) else None
+    except (ValueError, TypeError, KeyError):
+        return None
 
 
 def _nominal_mass(ap_log, default: float) -> float:

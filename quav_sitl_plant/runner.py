@@ -350,7 +350,7 @@ class Runner:
             self._truth_add(t, x[0], x[1], x[2])
         changed = plant.held != self._held or plant.on_ground != self._ground
         if self.rec is not None and (t_us >= self._next_log_us or changed):
-            self.rec.record(plant)
+            self.rec.record(plant, hil.omega_cmd)
             if t_us >= self._next_log_us:
                 self._next_log_us += self._log_period_us
                 if self._next_log_us <= t_us:

@@ -6,7 +6,9 @@
                   against the autopilot's /autopilot/reference_position (gcs_tools/truth_score.py)
   /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body) with the
                   faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
-                  torque [N m] body): the disturbance the wrench estimator sees is f_ext, tau_ext plus that
+                  torque [N m] body), and the rotor speeds the autopilot commanded for the step just taken
+                  (`commanded`): the disturbance the wrench estimator sees is f_ext, tau_ext plus the rotors'
+                  wrench at `commanded` minus the delivered one (thrust, torque)
   /plant/events   release, wrench on, touchdown, lift-off (free-form)
   /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect
 """
@@ -16,7 +18,7 @@ from quav_telemetry import LogWriter
 
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
-          "deficit_thrust": "float", "deficit_torque": 3}
+          "deficit_thrust": "float", "deficit_torque": 3, "commanded": 4}
 TRUTH_POSITION = {"t": "float", "p": 3}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
 
@@ -35,12 +37,15 @@ class TruthRecorder:
         self._ground = None
         self._held = None
 
-    def record(self, plant) -> None:
+    def record(self, plant, commanded=None) -> None:
+        """One sample; commanded: the rotor speeds [rad/s] the autopilot asked for over the step just
+        taken (the HIL link's latest command; absent: the rotor speeds themselves)."""
         t = plant.t
         self.truth.write(t, (t, plant.position, plant.velocity, plant.quaternion, plant.body_rates, plant.euler))
         dth, dtau = plant.rotor_deficit if plant.rotor_faults_active else _NO_DEFICIT
         self.wrench.write(t, (t, plant.thrust, plant.rotor_torque, plant.external_force_world,
-                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau))
+                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau,
+                              plant.rotor_speeds if commanded is None else commanded))
         self.pose.write(t, plant.position, plant.quaternion)
         if plant.on_ground != self._ground:
             if self._ground is not None:

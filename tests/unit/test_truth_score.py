@@ -136,13 +136,23 @@ def test_the_true_disturbance_holds_what_the_rotors_withhold_and_a_missing_mass(
     q = np.array([quaternion_from_euler(0.0, 0.3, 0.0)] * 2)      # pitched up 0.3 rad
     eta = np.array([[0.0, 0.3, 0.0]] * 2)
     f, tau = ts.true_disturbance(f_ext=[[1.0, 0.0, 0.0]] * 2, tau_ext=[[0.0, 0.0, 0.0]] * 2,
-                                 deficit_thrust=[0.5, 0.0], deficit_torque=[[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                                 thrust_short=[0.5, 0.0], torque_extra=[[-0.1, 0.0, 0.0], [0.0, 0.0, 0.0]],
                                  q=q, eta=eta, extra_mass=[0.0, 0.2], accel=[[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
                                  g=9.81)
     # the withheld thrust acts along body +z (down): with nose up, forward-down in the world
     assert f[0] == pytest.approx([1.0 + 0.5 * math.sin(0.3), 0.0, 0.5 * math.cos(0.3)], abs=1e-12)
     assert f[1] == pytest.approx([1.0, 0.0, 0.2 * (9.81 - 1.0)], abs=1e-12)
     assert tau[0] == pytest.approx([-0.1, 0.0, 0.1 * math.sin(0.3)], abs=1e-12)    # Q^T (-deficit)
+
+
+def test_the_rotors_gap_is_the_commanded_wrench_minus_the_delivered_one():
+    from quav_sitl_plant.rotors import rotor_wrench
+    c_t, c_q, arm, w = 3.13e-5, 7.5e-7, 0.23, 250.0
+    # rotor 1 at half effectiveness (as if at w / sqrt 2), rotor 3 off: what the plant delivers
+    delivered = rotor_wrench(w / math.sqrt(2.0), w, 0.0, w, c_t, c_q, arm)
+    short, extra = ts.rotor_gap([[w] * 4], [delivered[0]], [delivered[1:]], c_t, c_q, arm)
+    assert short[0] == pytest.approx(c_t * w * w * 1.5, rel=1e-12)            # half of one + all of another
+    assert extra[0] == pytest.approx([0.0, arm * c_t * w * w * (0.5 - 1.0 + 1.0), c_q * w * w * 1.5], rel=1e-12)
 
 
 def test_estimator_error_peak_rms_and_time_to_within_5_percent():
@@ -189,7 +199,7 @@ def test_fault_blocks_score_each_fault_from_the_logs(tmp_path):
             fz = 0.4 * (1.0 - math.exp(-(tk - 1.0) / 0.1)) if 1.0 <= tk < 2.0 else 0.0
             e.write(float(tk), (float(tk), (0, 0, fz), (0, 0, 0)))
     b = ts.fault_blocks(tmp_path)
-    assert b["judged"] and b["estimator_rate_hz"] == pytest.approx(100.0)
+    assert b["judged"] and b["estimator_rate_hz"] == pytest.approx(100.0) and "deficit" in b["rotors"]
     (f,) = b["faults"]
     assert (f["id"], f["on_s"], f["off_s"]) == ("loss", 1.0, 2.0)
     est = f["estimator"]["force"]
