@@ -9,12 +9,16 @@ integrates its step.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from enum import Enum
 
-from quav_wire import MSG_ID_HEARTBEAT, MSG_ID_HIL_SENSOR, MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY
+from quav_wire import (MSG_ID_BATTERY_STATUS, MSG_ID_HEARTBEAT, MSG_ID_HIL_GPS, MSG_ID_HIL_SENSOR,
+                       MSG_ID_HIL_STATE_QUATERNION, MSG_ID_ODOMETRY)
 from quav_wire import Encoder, FrameParser, decode
 from quav_wire.codec import HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+from quav_wire.hil_commands import CRC_EXTRA as _CMD_CRC, EXTRA_MESSAGES as _CMD_MESSAGES
+from quav_wire.hil_commands import MSG_ID_COMMAND_ACK, MSG_ID_COMMAND_LONG, MSG_ID_STATUSTEXT
 
 from .config import AutopilotConfig, autopilot_config
 from .control.cascade import FlightController, NonFiniteInput
@@ -27,12 +31,15 @@ from .link.mission_encoding import mission_from_items
 from .link.modes import MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 from .link.snapshot import BatteryReading, ControlOutputs, ImuOffsets
 from .params import ParamDef, ParamService, ParamStore
+from .runtime.battery_failsafe import BatteryFailsafe, BatteryFailsafeConfig
 from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
+from .runtime.failsafe import FailsafeConfig, Failsafes, imu_sample
+from .runtime.failure_injection import FailureInjection
 from .runtime.jitter import HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
-from .runtime.supervisor import Mode, Supervisor, SupervisorConfig
-from .telemetry.battery import Battery
+from .runtime.rotor_fdi import ACTIONS as FDI_ACTIONS, FdiConfig, RotorFdi
+from .runtime.supervisor import Landed, Mode, Supervisor, SupervisorConfig
 from .telemetry.tracking_stats import TrackingStats
 from .vehicle import Vehicle
 
@@ -50,6 +57,9 @@ class Autopilot:
         self.controller = FlightController(ctrl_cfg)
         sup = self._take_supervisor_section(cfg)
         self.supervisor = Supervisor(SupervisorConfig(**sup), self._build_mission)
+        # lost state, GCS link and GPS (runtime/failsafe.py): checked when due, flown while the state is gone
+        self.failsafe = Failsafes(FailsafeConfig(**(cfg.failsafe or {})), self.supervisor, ctrl_cfg.g)
+        self.failsafe.on_takeover = self._failsafe_takeover
         self.params = ParamStore({"controller": ctrl_cfg.raw, "autopilot": cfg.raw},
                                  {"controller": self._controller_config, "autopilot": self._autopilot_config})
         self.param_service = ParamService(self.params, armed=self._armed, on_change=self._param_changed,
@@ -59,8 +69,9 @@ class Autopilot:
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
-        # TCP is a byte stream; frames are decoded here, only those the step uses (once each)
-        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False)
+        # TCP is a byte stream; frames are decoded here, only those the step uses (once each); the
+        # plant's answers to forwarded commands (COMMAND_ACK, STATUSTEXT) are CRC-checked as well
+        self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False, extra_messages=_CMD_MESSAGES)
         self.encoder = Encoder(cfg.sysid, cfg.compid)
         self.source_stats = SourceStats()
         self.smoother = PositionSmoother(cfg.position_smoothing) if cfg.position_smoothing < 1.0 else None
@@ -98,18 +109,29 @@ class Autopilot:
         self._ref_t = None              # time of the reference the last control step computed
         self._ref_logged_t = None       # ... and of the last one in /autopilot/reference_position
         self._ref_add = None if self.recorder is None else self.recorder.reference.add
-        self.battery = Battery()        # simulated, as PX4's SITL battery simulator (telemetry only)
+        # the plant's pack, as its BATTERY_STATUS reports it (payload kept on the hot path, read after it)
+        self._battery_payload: bytes | None = None
+        self.battery_failsafe = BatteryFailsafe(BatteryFailsafeConfig.of(cfg.battery))
+        self.fdi: RotorFdi | None = None    # rotor failure detection (runtime/rotor_fdi.py), when enabled
+        self._fdi_config(ctrl_cfg)
         self.calibration = CalibrationService(set_params=self._set_params_persisted, say=self.supervisor.text,
                                               armed=self._armed, attitude=self._attitude, config=cfg.imu,
                                               g=ctrl_cfg.g)
         self._last_imu = None           # the latest HIL_SENSOR (HIGHRES_IMU reports it, calibrated)
+        self._gps_payload = None        # the latest HIL_GPS payload not yet judged (failsafe.gps_fix)
         self.imu_offsets = ImuOffsets.from_config(cfg.imu)
         # what the GCS side reads: records published here (link/snapshot.py), orders executed at once
+        # MAV_CMD_INJECT_FAILURE goes to the plant (runtime/failure_injection.py): its COMMAND_LONG rides
+        # in the datagram of the next actuator reply, the plant's answer in that of a later sample
+        self.failure = FailureInjection(lambda: bool(self.cfg.failure_injection["enabled"]), self.supervisor.text,
+                                        timeout_s=cfg.failure_injection["answer_timeout_s"], plant=(cfg.sysid, 200))
+        self._hil_out = self.failure.outbox
         self.vehicle = Vehicle(self.supervisor, home_lla=cfg.home_lla, calibration=self.calibration,
-                               log_events=log is not None)
+                               log_events=log is not None, failure=self.failure)
         self.vehicle.publish_imu_offsets(self.imu_offsets)
-        self.vehicle.publish_battery(BatteryReading.of(self.battery))
+        self.vehicle.attach_failsafe(self.failsafe, self._state_fresh)
         self._aux_due = 0.0
+        self._tick_t = 0.0              # real time: the time of the last control period (control_tick)
 
     # ------------------------------------------------------------------ what the services are given
 
@@ -136,6 +158,17 @@ class Autopilot:
 
     def _attitude(self):
         return self.state.q if self.state is not None else None
+
+    def _failsafe_takeover(self) -> None:
+        """A GCS took the vehicle back from the state-loss descent: the cascade starts afresh."""
+        self.running_control = False
+
+    def _state_fresh(self, now: float) -> bool:
+        """The state estimate is current (FS_STATE_TO; the IMU-aided one: its last fix), as _control judges."""
+        s, timeout = self.state, self.supervisor.cfg.state_timeout_s
+        if s is None or now - s.t > timeout:
+            return False
+        return self.inertial is None or now - self.inertial.fix_t <= timeout
 
     def _set_params_persisted(self, values: dict, now: float) -> str | None:
         return self.param_service.set_local(values, now, persist=True)
@@ -173,8 +206,14 @@ class Autopilot:
                 state_rec = decode(mid, frame.payload)
             elif mid == MSG_ID_HIL_STATE_QUATERNION and gt_source:
                 state_rec = decode(mid, frame.payload)
+            elif mid == MSG_ID_HIL_GPS:
+                self._gps_payload = frame.payload     # judged off the hot path (after_step)
             elif mid == MSG_ID_HEARTBEAT:
                 self.plant_heartbeats += 1
+            elif mid == MSG_ID_COMMAND_ACK or mid == MSG_ID_STATUSTEXT:
+                self.failure.from_plant(mid, frame.payload, self._answer_time(sample_us, now_us))
+            elif mid == MSG_ID_BATTERY_STATUS:
+                self._battery_payload = frame.payload
         inertial = self.inertial is not None
         if now_us is not None:
             if inertial:                      # the IMU sample makes the state: nothing without one
@@ -264,20 +303,35 @@ class Autopilot:
     def control_tick(self, t: float) -> None:
         """Real-time mode: one control period at the runner's clock t [s]."""
         self._control(t)
+        self._tick_t = t
         self._new_sample = True
 
     def _control(self, t: float) -> None:
         s = self.state
         sup = self.supervisor
+        fs = self.failsafe
         fresh = s is not None and t - s.t <= sup.cfg.state_timeout_s
-        if s is not None:
-            sup.observe(s)
+        if fresh and self.inertial is not None:     # the IMU-aided state is as fresh as its last fix
+            fresh = t - self.inertial.fix_t <= sup.cfg.state_timeout_s
+        if t >= fs.due:
+            fs.tick(t, s if fresh else None)
+        if fs.descending:
+            # the state-loss descent flies until touchdown or a GCS mode change, state or no state
+            if fresh:
+                fs.state_fresh(t)
+            else:
+                self.stale_samples += 1
+            self._failsafe_step(t, s)
+            return
         if not fresh:
-            # no current estimate: keep the last command (a failsafe decides what happens next)
+            # no current estimate for FS_STATE_TO: the state-loss failsafe (descend or terminate)
             self.stale_samples += 1
             if not sup.armed:
                 self.commands = (0.0, 0.0, 0.0, 0.0)
+            else:
+                self._failsafe_step(t, s)
             return
+        sup.observe(s)
         ref = sup.reference(t, s)
         if ref is None:
             if self.stats is not None:      # the mission ended in a landing (disarmed): summary now
@@ -293,10 +347,15 @@ class Autopilot:
             # again and turns into a torque spike (a 40 ms plant stall threw the vehicle 0.5 rad)
             self.held_commands += 1
             self.holds.held(t - self._ctrl_state_t)
+            fs.state_missing(t, s, imu_sample(self._last_imu, self.imu_offsets))
             return
+        if fs.blind is not None:
+            fs.state_fresh(t)
         if not self.running_control:
             self.controller.reset()
             self.running_control = True
+            if self.fdi is not None:
+                self.fdi.restart()
         self._ctrl_state_t = s.t
         self.holds.stepped()
         try:
@@ -307,6 +366,15 @@ class Autopilot:
         self.ref = ref
         self._ref_t = t
         self._track(t, sup)
+
+    def _failsafe_step(self, t: float, s) -> None:
+        """One period of the state-loss failsafe: its rotor commands, or zero once it disarmed."""
+        since = self.inertial.fix_t if self.inertial is not None else None
+        u = self.failsafe.state_lost(t, s, imu_sample(self._last_imu, self.imu_offsets),
+                                     self.supervisor.cfg.state_timeout_s, self.controller, since)
+        self.commands = u if u is not None and self.supervisor.armed else (0.0, 0.0, 0.0, 0.0)
+        self.running_control = False
+        self.ref = None
 
     def _track(self, t: float, sup: Supervisor) -> None:
         """Tracking statistics over each mission flown (the run summary)."""
@@ -351,7 +419,24 @@ class Autopilot:
         SAFETY_ARMED when armed and AUTO_ENABLED while a plan is flown (mission, takeoff, land, RTL):
         the plant releases a held vehicle on both (the paper start)."""
         flags = HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if self.cfg.lockstep else 0
-        return self.encoder.hil_actuator_controls(time_usec, self.commands, self._base_mode(), flags)
+        out = self.encoder.hil_actuator_controls(time_usec, self.commands, self._base_mode(), flags)
+        if self._hil_out:                   # a forwarded command rides with this reply (after it: in seq order)
+            out += self._forward(time_usec)
+        return out
+
+    def _forward(self, time_usec: int) -> bytes:
+        frames = b"".join(self.encoder.frame(MSG_ID_COMMAND_LONG, p, _CMD_CRC[MSG_ID_COMMAND_LONG])
+                          for p in self._hil_out)
+        # stamped on the clock the GCS side runs on (real time: the control step's, not the runner's raw one)
+        self.failure.sent(self.clock.now if self.cfg.lockstep else self._tick_t)
+        return frames
+
+    def _answer_time(self, sample_us: int | None, now_us: int | None) -> float:
+        """Vehicle time of a plant answer being taken: its sample's (lockstep: the sample comes first in
+        the datagram), or the GCS side's clock (real time)."""
+        if now_us is not None:
+            return self._tick_t
+        return self.clock.now if sample_us is None else sample_us * 1e-6
 
     # ------------------------------------------------------------------ bookkeeping (off the hot path)
 
@@ -366,10 +451,11 @@ class Autopilot:
         if now >= self._aux_due:           # telemetry-only records, at the GCS side's 250 Hz
             self._aux_due = now + GCS_PERIOD_US / 1e6
             c = self.controller
-            self.battery.update(now, c.omega_cmd if self.supervisor.armed else (0.0, 0.0, 0.0, 0.0),
-                                self.ctrl_cfg.c_q)
-            vehicle.publish_battery(BatteryReading.of(self.battery))
             vehicle.publish_imu(self._last_imu)
+            gps = self._gps_payload
+            if gps is not None:           # GPS loss is announced only: no state source uses HIL_GPS
+                self._gps_payload = None
+                self.failsafe.gps_fix(now, decode(MSG_ID_HIL_GPS, gps).fix_type >= 3)
             if self.ref is not None:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
@@ -378,9 +464,20 @@ class Autopilot:
             self._ref_logged_t = t_ref = self._ref_t
             p = self.ref.p
             self._ref_add(t_ref, p[0], p[1], p[2])
+        if self._battery_payload is not None:
+            self._battery(now)
+        fdi = self.fdi
+        if fdi is not None and now >= fdi.due - 1e-9 and self.running_control and self.supervisor.armed:
+            d = fdi.step(now, self.controller)
+            if d is not None:
+                self._rotor_failure(now, d)
         if self.log_group is not None and self.ref is not None and s is not None \
                 and self.log_group.due(int(round(now * 1e6))):
             self.recorder.record(now, s, self.ref, self.controller)
+        if self.failure.events:
+            for rec in self.failure.take_events():
+                if self.log is not None:
+                    self.log.event("/autopilot/events", rec.pop("t"), rec)
         for ev in vehicle.take_log_events():
             value = ev.value.name if isinstance(ev.value, Enum) else ev.value
             rec = {"kind": ev.kind, "value": value}
@@ -391,6 +488,71 @@ class Autopilot:
         if self.recorder is not None and plan is not None and plan is not self._logged_plan:
             self._logged_plan = plan
             self.recorder.record_path(now, plan)
+
+    # ------------------------------------------------------------------ battery and rotor failures
+
+    def _flying(self) -> bool:
+        sup = self.supervisor
+        return sup.armed and sup.landed not in (Landed.ON_GROUND, Landed.UNDEFINED) and self.state is not None
+
+    def _battery(self, now: float) -> None:
+        """The plant's BATTERY_STATUS: published for the GCS side, judged by the battery failsafe."""
+        payload, self._battery_payload = self._battery_payload, None
+        rec = decode(MSG_ID_BATTERY_STATUS, payload)
+        fs = self.battery_failsafe
+        d = fs.update(rec.battery_remaining / 100.0) if rec.battery_remaining >= 0 else None
+        self.vehicle.publish_battery(BatteryReading.from_status(rec, fs.level.charge_state))
+        if d is None:
+            return
+        sup = self.supervisor
+        flying = self._flying()
+        sup.text(d.text, d.severity)
+        taken = None
+        if flying and d.action == "land" and sup.mode != Mode.LAND:
+            taken = sup.land(now, self.state)[1]
+        elif flying and d.action == "rtl" and sup.mode not in (Mode.RTL, Mode.LAND):
+            taken = sup.rtl(now, self.state)[1]
+        if taken is not None:
+            sup.failsafe_taken(now, "battery", d.action)
+        if self.log is not None:
+            self.log.event("/autopilot/events", now, {"kind": "battery", "level": d.level.name,
+                                                      "remaining": rec.battery_remaining / 100.0,
+                                                      "action": d.action, "taken": taken})
+
+    def _rotor_failure(self, now: float, d) -> None:
+        """A rotor failure diagnosed: announce it and answer it as FD_ROTOR_ACT says (runtime/rotor_fdi.py)."""
+        sup = self.supervisor
+        action = FDI_ACTIONS.get(self.fdi.cfg.action)
+        flying = self._flying()
+        sup.text(RotorFdi.announcement(d), 2)
+        taken = None
+        if flying and action == "continue":
+            taken = "estimator fed back"
+            if not self.controller.feedback:
+                why = self.param_service.set_local({"EST_FEEDBACK": 1}, now)
+                taken = taken if why is None else f"refused: {why}"
+            sup.text(f"rotor failure: continuing, {taken}", 4)
+        elif flying and action == "land":
+            taken = sup.land(now, self.state)[1] if sup.mode != Mode.LAND else "landing"
+        elif flying and action == "terminate":
+            sup.terminate(now, "rotor failure")   # the one termination path (geofence, failsafes)
+            taken = "terminated"
+        if action in ("land", "terminate") and taken is not None:
+            sup.failsafe_taken(now, "rotor_failure", action)
+        if self.log is not None:
+            self.log.event("/autopilot/events", now, {"kind": "rotor_failure", "rotor": d.rotor, "loss": d.loss,
+                                                      "misfit": d.misfit, "t_detected": d.t, "action": action,
+                                                      "taken": taken})
+
+    def _fdi_config(self, ctrl_cfg: ControllerConfig) -> None:
+        """FD_ROTOR_EN / FD_ROTOR_ACT from the controller's [fault_detection]; a diagnosis made is kept."""
+        fc = FdiConfig.of(ctrl_cfg.raw["fault_detection"])
+        if not fc.enabled:
+            self.fdi = None
+        elif self.fdi is None:
+            self.fdi = RotorFdi(fc, ctrl_cfg.c_t, ctrl_cfg.c_q, ctrl_cfg.arm)
+        else:
+            self.fdi.cfg = fc
 
     def attach_gcs(self, gcs) -> None:
         """The GCS side the runner serves (a GcsLink over `self.vehicle`)."""
@@ -415,13 +577,18 @@ class Autopilot:
                 if cfg.control_hz != self.ctrl_cfg.control_hz:
                     self.control_group = RateGroup("control", cfg.control_hz)
             self.ctrl_cfg = cfg
+            self._fdi_config(cfg)
         else:
             from dataclasses import fields, replace
             new_cfg = self._autopilot_config(self.params.raw("autopilot"))
             sup = self._take_supervisor_section(new_cfg)
             known = {f.name for f in fields(SupervisorConfig)}
             self.supervisor.cfg = replace(self.supervisor.cfg, **{k: v for k, v in sup.items() if k in known})
-            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu)
+            self.cfg = replace(self.cfg, supervisor=new_cfg.supervisor, home_lla=new_cfg.home_lla, imu=new_cfg.imu,
+                               failsafe=new_cfg.failsafe, failure_injection=new_cfg.failure_injection,
+                               battery=new_cfg.battery)
+            self.failsafe.configure(FailsafeConfig(**new_cfg.failsafe))
+            self.battery_failsafe.cfg = BatteryFailsafeConfig.of(new_cfg.battery)
             self.calibration.config = new_cfg.imu
             self.imu_offsets = ImuOffsets.from_config(new_cfg.imu)
             self.vehicle.publish_imu_offsets(self.imu_offsets)
@@ -469,6 +636,11 @@ class Autopilot:
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
+            "failure_injection": dict(self.failure.counts),
+            "failsafes_taken": list(self.supervisor.failsafes_taken),
+            "battery_level": self.battery_failsafe.level.name,
+            "rotor_failure": None if self.fdi is None or self.fdi.diagnosis is None else dataclasses.asdict(self.fdi.diagnosis),
+            "fdi_updates": 0 if self.fdi is None else self.fdi.updates,
             "clock_sync": None if self.cfg.lockstep else {
                 "resets": self.sync.resets, "jumps": self.sync.jumps, "rebases": self.sync.rebases,
                 "plant_lag_s": round(self.sync.lag_us * 1e-6, 6),

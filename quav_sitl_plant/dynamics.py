@@ -345,6 +345,12 @@ class Plant:
         self._ah4 = tuple(math.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0 for tau in taus)
         self._lag = any(tau > 0.0 for tau in taus)
 
+    def set_speed_limit(self, omega: float) -> None:
+        """The rotors' top speed [rad/s] from the next step on, within [omega_min, omega_max] (a pack
+        whose voltage limits the motors: battery.py)."""
+        v = self.vehicle
+        self._hi = min(v.omega_max, max(v.omega_min, float(omega)))
+
     def set_fault_wrench(self, force_world: Sequence[float] = (0.0, 0.0, 0.0),
                          torque_body: Sequence[float] = (0.0, 0.0, 0.0), extra_mass: float = 0.0) -> None:
         """Fault wrenches from the next step on, held until set again: an extra world force [N] and
@@ -820,6 +826,15 @@ class Plant:
         """Rotor torque (tau_x, tau_y, tau_z) [N m] body FRD at the current rotor speeds (with rotor
         faults)."""
         return self.rotors.wrench(self._effective_speeds())[1:4]
+
+    @property
+    def shaft_power(self) -> float:
+        """Mechanical power [W] the rotors take now: sum of drag torque x speed, e_i c_q |w_i|^3 (with
+        the effectiveness e_i of rotor faults); what drains the battery."""
+        cq, eff = self.vehicle.c_q, self._eff
+        if eff is None:
+            return cq * sum(abs(w) ** 3 for w in self._r)
+        return cq * sum(e * abs(w) ** 3 for w, e in zip(self._r, eff))
 
     @property
     def rotor_faults_active(self) -> bool:

@@ -47,9 +47,11 @@ as ``step_us`` (work between the reply's arrival and the sample's send, pacing e
 ``log_us``.
 
 The log (plant.mcap, simulated time): TruthRecorder's /plant/truth_position at every step (packed
-float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_hz`` (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
+float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_hz``, /plant/battery at each
+BATTERY_STATUS sent (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
-disarmed, auto, bad_controls, timeout, stop from here), metadata ``plant`` (scenario, vehicle,
+disarmed, auto, bad_controls, timeout, stop and fault_command (a MAV_CMD_INJECT_FAILURE from the
+autopilot, as answered, at the plant time it arrived) from here), metadata ``plant`` (scenario, vehicle,
 seed, transport, lockstep, speed, command line, ...), ``sensors`` (the effective sensor config)
 and at the end ``plant.stats``. In lockstep the log holds nothing wall-clock dependent
 (``record_wall_time`` off) so identical runs give identical logs; wall-clock figures go to the
@@ -257,6 +259,7 @@ class Runner:
         """The scenario's fault timeline and, when asked for, the live fault service (faults/). With
         neither, nothing is attached and the step is the fault-free one."""
         cfg = self.cfg
+        self.hil.fault_seed = int(cfg.sensors["seed"])     # for a model the first MAVLink command attaches
         if not cfg.scenario.faults and cfg.fault_endpoint is None:
             return
         from .faults import FaultSchedule
@@ -272,6 +275,10 @@ class Runner:
         hil = self.hil
         if self.fault_server is not None:
             self.fault_server.poll(self.plant.t)
+        if hil.command_events:              # MAV_CMD_INJECT_FAILURE over the HIL link, as answered
+            events, hil.command_events = hil.command_events, []
+            for e in events:
+                self._event("fault_command", e.pop("t"), **e)
         if hil.fault_events:
             events, hil.fault_events = hil.fault_events, []
             for e in events:
@@ -343,6 +350,8 @@ class Runner:
                                 "controls: previous command kept (further ones only counted)")
                 self._bad_seen = bad
         t_us = plant.step_count * hil.dt_us
+        if hil.battery_reported and self.rec is not None:
+            self.rec.battery(t_us * 1e-6, hil.pack)
         x = plant.state
         t = t_us * 1e-6
         self._judge(t, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
@@ -691,10 +700,12 @@ class Runner:
             out["timeout"] = self.timeout_text
         if self.hil.faults is not None:
             sch = self.hil.faults.schedule
+            fc = self.hil.fault_commands
             out["faults"] = {"active": sorted(sch.active), "pending": [f.id for f, _ in sch.pending],
                              "requests": None if self.fault_server is None else {
                                  "accepted": self.fault_server.service.accepted,
-                                 "refused": self.fault_server.service.refused}}
+                                 "refused": self.fault_server.service.refused},
+                             "mavlink": None if fc is None else {"accepted": fc.accepted, "refused": fc.refused}}
         return out
 
     def _finish(self) -> None:

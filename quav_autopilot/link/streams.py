@@ -38,7 +38,7 @@ from .mavlink_ids import (MAV_AUTOPILOT_PX4, MAV_STATE_ACTIVE, MAV_STATE_BOOT, M
                           MSG_GPS_RAW_INT, MSG_HEARTBEAT, MSG_HIGHRES_IMU, MSG_HOME_POSITION,
                           MSG_LOCAL_POSITION_NED, MSG_MISSION_CURRENT, MSG_NAV_CONTROLLER_OUTPUT,
                           MSG_SERVO_OUTPUT_RAW, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_TIMESYNC, MSG_VFR_HUD,
-                          ESTIMATE_BITS, SENSOR_GEOFENCE, UINT16_MAX, message_id)
+                          ESTIMATE_BITS, SENSOR_BATTERY, SENSOR_GEOFENCE, UINT16_MAX, message_id)
 from .snapshot import Snapshot
 
 #: Default telemetry rates [Hz] by message id (0: off until requested).
@@ -117,7 +117,7 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
     elif snap.calibrating:
         status = MAV_STATE_CALIBRATING
     elif st.armed:
-        status = MAV_STATE_ACTIVE if fresh(snap, now) else MAV_STATE_CRITICAL
+        status = MAV_STATE_ACTIVE if fresh(snap, now) and st.failsafe is None else MAV_STATE_CRITICAL
     else:
         status = MAV_STATE_STANDBY
     return mav.heartbeat_encode(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base, custom, status, 3)
@@ -126,8 +126,12 @@ def heartbeat(mav, now: float, snap: Snapshot, link):
 def sys_status(mav, now: float, snap: Snapshot, link):
     present = enabled = link.cfg.sensors
     health = present & ~ESTIMATE_BITS
+    alive, lost = snap.status.sensors     # what the failsafes know (runtime/failsafe.py)
     if fresh(snap, now):
         health |= present & ESTIMATE_BITS
+    elif alive:
+        health |= present & alive         # a state-loss descent: the IMU and barometer still work
+    health &= ~lost
     # the geofence: present with one to keep to, enabled when a breach does something, healthy unless
     # breached (healthy too when absent: MAVProxy reports any unhealthy bit as "fence breach")
     st = snap.status
@@ -138,9 +142,15 @@ def sys_status(mav, now: float, snap: Snapshot, link):
     if st.fence_breach is None:
         health |= SENSOR_GEOFENCE
     b = snap.battery
+    # the battery: present and enabled once the plant reports a pack, unhealthy from CRITICAL on
+    if b is not None:
+        present |= SENSOR_BATTERY
+        enabled |= SENSOR_BATTERY
+        if b.charge_state < 3:
+            health |= SENSOR_BATTERY
     volt, amps, left = (UINT16_MAX, -1, -1) if b is None else (
         clamp_int(b.voltage_v * 1000.0, 0, UINT16_MAX - 1), clamp_int(b.current_a * 100.0, -1, 32767),
-        clamp_int(100.0 * b.remaining, 0, 100))
+        clamp_int(100.0 * b.remaining, -1, 100))
     return mav.sys_status_encode(present, enabled, health, 0, volt, amps, left,
                                  min(link.drop_rate(), 10000), min(link.bad_packets, UINT16_MAX), 0, 0, 0, 0)
 
@@ -262,12 +272,12 @@ def battery_status(mav, now: float, snap: Snapshot, link):
     b = snap.battery
     if b is None:
         return None
-    cells = [clamp_int(b.voltage_v / b.cells * 1000.0, 0, 65534)] * b.cells + [65535] * (10 - b.cells)
-    remaining = clamp_int(100.0 * b.remaining, 0, 100)
+    n = min(b.cells, 10)
+    cells = [clamp_int(v, 0, 65534) for v in b.cell_mv[:n]] + [65535] * (10 - n)
+    remaining = clamp_int(100.0 * b.remaining, -1, 100)
     return mav.battery_status_encode(0, 1, 1, 32767, cells, clamp_int(b.current_a * 100.0, -1, 32767),
                                      clamp_int(b.used_mah, -1, INT32[1]), clamp_int(b.energy_j / 100.0, -1, INT32[1]),
-                                     remaining, 0, 1 if remaining > 30 else (2 if remaining > 15 else 3),
-                                     [0, 0, 0, 0], 0, 0)
+                                     remaining, 0, b.charge_state, [0, 0, 0, 0], 0, b.fault_bitmask & 0xFFFFFFFF)
 
 
 def altitude(mav, now: float, snap: Snapshot, link):

@@ -99,11 +99,13 @@ class SupervisorStatus(NamedTuple):
     fence_breach: str | None
     state_timeout_s: float
     home: tuple[float, float, float]
+    sensors: tuple[int, int] = (0, 0)    # SYS_STATUS bits the failsafes know (alive, lost): runtime/failsafe.py
+    failsafe: str | None = None         # the failsafe whose action is in force (runtime/failsafe.py)
 
 
 @dataclass
 class Event:
-    kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence"
+    kind: str          # "text", "reached", "current", "mode", "armed", "landed", "fence", "failsafe"
     value: object = None
     severity: int = 6  # MAV_SEVERITY for texts (6 info, 4 warning, 3 error)
 
@@ -141,6 +143,9 @@ class Supervisor:
         self.fence = Geofence()                 # the uploaded FENCE plan's zones (none: limits only)
         self.fence_breach: str | None = None    # what the vehicle breaks now (None: inside, or no fence)
         self._fence_due = -math.inf
+        self.sensors = (0, 0)                   # (alive, lost) SYS_STATUS sensor bits (runtime/failsafe.py)
+        self.failsafe: str | None = None        # the failsafe in force (runtime/failsafe.py sets it)
+        self.failsafes_taken: list[dict] = []   # every failsafe action taken in flight (the run's outcome)
 
     # ------------------------------------------------------------------ state input
 
@@ -241,6 +246,7 @@ class Supervisor:
         self.text(f"geofence breached: {why}", 2 if flying else 4)
         if not flying:
             return
+        self.failsafe_taken(s.t, "geofence", {2: "hold", 3: "rtl", 4: "terminate", 5: "land"}.get(action, "warn"))
         if action == 2 and self.mode != Mode.HOLD:
             self.hold(s.t, s)
         elif action == 3 and self.mode != Mode.RTL:
@@ -248,8 +254,7 @@ class Supervisor:
         elif action == 5 and self.mode != Mode.LAND:
             self.land(s.t, s)
         elif action == 4:
-            self.disarm(s.t, force=True)
-            self.text("geofence: flight termination, motors off", 2)
+            self.terminate(s.t, "geofence")
 
     def _landing(self) -> bool:
         return self.mode == Mode.LAND or (self.mode in (Mode.MISSION, Mode.RTL) and self._plan_lands
@@ -288,7 +293,7 @@ class Supervisor:
         cfg = self.cfg
         return SupervisorStatus(self.mode, self.armed, self.landed, self.current_seq, self.mission_phase,
                                 self.flying_replaced_plan, self.fence_active, cfg.fence_action,
-                                self.fence_breach, cfg.state_timeout_s, cfg.home)
+                                self.fence_breach, cfg.state_timeout_s, cfg.home, self.sensors, self.failsafe)
 
     @property
     def flying_replaced_plan(self) -> int | None:
@@ -354,6 +359,34 @@ class Supervisor:
         self.events.append(Event("armed", False))
         self.text("disarmed")
         return Result.ACCEPTED, "disarmed"
+
+    MAX_FAILSAFES_KEPT = 32
+
+    def failsafe_taken(self, t: float, name: str, action: str) -> None:
+        """Record a failsafe action taken in flight (geofence, state or link loss, battery, rotor failure):
+        the orchestrator names a run that took one "failsafe" instead of calling it a timeout."""
+        if action in ("warn", "none", None):
+            return
+        if len(self.failsafes_taken) < self.MAX_FAILSAFES_KEPT:
+            self.failsafes_taken.append({"t": round(t, 6), "name": name, "action": action})
+
+    def terminate(self, t: float, why: str) -> None:
+        """Flight termination: motors off at once, in the air too (PX4's; the failsafes and GF_ACTION 4)."""
+        self.disarm(t, force=True)
+        self.text(f"{why}: flight termination, motors off", 2)
+
+    def failsafe_descent(self, t: float) -> None:
+        """The state-loss failsafe flies a descent itself (runtime/failsafe.py): LAND, no plan, LANDING."""
+        self._plan = None
+        self._last_ref = None
+        self._set_mode(Mode.LAND)
+        self.set_landed(Landed.LANDING)
+
+    def set_landed(self, new: Landed) -> None:
+        """The landed state, from a failsafe that judges it without a state estimate."""
+        if new != self.landed:
+            self.landed = new
+            self.events.append(Event("landed", int(new)))
 
     def takeoff(self, t: float, s: VehicleState, alt: float | None = None) -> tuple[Result, str]:
         if not self.armed:
