@@ -6,8 +6,8 @@ Per run: the outcome (quav_config/outcomes.py; "failsafe" when the autopilot ann
 after the onset (peak and RMS of |plant truth - the autopilot's reference| at the full rate, from the onset
 to the end of the flight: summary.json's "faults" block, gcs_tools/truth_score.py), the wrench estimator's
 error against the true disturbance while the fault acts (peak force error, time to within 5 %), and the
-detection time where the vehicle has a detector (a rotor-failure announcement in /autopilot/events,
-matched by its text; "-" when none came).
+detection time where the vehicle has a detector (the rotor failure detection's "rotor_failure" event in
+/autopilot/events after the onset, with the rotor it named; "-" when none came).
 
 Full: the 150 s paper mission and its ground variant, onset 60 s into the flight, every magnitude. Quick
 (--quick): one magnitude per kind on a 12 s paper-start mission (onset 3 s after the release) and a few kinds
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import sys
 import tempfile
 import time
@@ -80,7 +79,6 @@ duration = 8.0
 hold = 2.0
 yaw = 0.0
 """
-_DETECT = re.compile(r"rotor\s*(\d)", re.IGNORECASE)
 
 
 def _toml(v) -> str:
@@ -119,8 +117,9 @@ def classify(summary: dict, events: list[tuple[float, dict]], onset: float | Non
     name = (summary.get("outcome") or {}).get("name", "error")
     texts = [(t, str(e.get("value", e.get("text", "")))) for t, e in events if e.get("kind") in ("text", "failsafe")]
     after = [(t, s) for t, s in texts if onset is None or t >= onset - 1e-9]
-    detected = next((t - onset for t, s in after if onset is not None and _DETECT.search(s)
-                     and re.search(r"fail|loss|lost|fault", s, re.IGNORECASE)), None)
+    # the vehicle's rotor failure detection logs a "rotor_failure" event (quav_autopilot/app.py)
+    detected = next((f"{t - onset:.3f} (rotor {e.get('rotor')})" for t, e in events
+                     if onset is not None and e.get("kind") == "rotor_failure" and t >= onset - 1e-9), None)
     failsafe = any("failsafe" in s.lower() for _, s in after) or any(
         e.get("kind") == "failsafe" for t, e in events if onset is None or t >= onset - 1e-9)
     if name == "completed":
