@@ -65,6 +65,9 @@ MAGNITUDES: dict[str, list[tuple[str, dict]]] = {
     "link_drop": [("actuator", {"p": 0.2}), ("sensor", {"p": 0.2})],
     "link_duplicate": [("sensor", {"p": 0.2})],
     "link_reorder": [("sensor", {"p": 0.2})],
+    "battery_capacity_loss": [("battery", {"loss": 0.99}), ("battery", {"loss": 0.5})],
+    "battery_cell_fail": [("battery", {"cells": 1})],
+    "battery_drain": [("battery", {"factor": 1000.0}), ("battery", {"factor": 100.0})],
 }
 #: the kinds --quick also flies on the ground mission
 QUICK_GROUND = ("rotor_loss", "wind", "payload", "sensor_off", "link_drop")
@@ -123,7 +126,7 @@ def classify(summary: dict, events: list[tuple[float, dict]], onset: float | Non
     failsafe = any("failsafe" in s.lower() for _, s in after) or any(
         e.get("kind") == "failsafe" for t, e in events if onset is None or t >= onset - 1e-9)
     if name == "completed":
-        return ("failsafe taken" if failsafe else "completed"), detected
+        return ("completed, failsafe announced" if failsafe else "completed"), detected
     if name in ("failsafe",):
         return "failsafe taken", detected
     if name in ("lost", "over-speed", "non-finite", "ground-impact"):

@@ -46,6 +46,12 @@ def _bytes_per_s(log) -> float:
     """Uncompressed message bytes per second of log time, over the recovered prefix."""
     total, t_lo, t_hi = 0, float("inf"), 0.0
     for topic in log.topics:
+        if log.channels[topic].is_block:             # packed float64 rows: their own bytes
+            rows = log.block(topic)
+            total += rows.nbytes
+            if len(rows):
+                t_lo, t_hi = min(t_lo, float(rows[0, 0])), max(t_hi, float(rows[-1, 0]))
+            continue
         for t, m in log.messages(topic):
             total += len(json.dumps(m))
             t_lo, t_hi = min(t_lo, t), max(t_hi, t)
