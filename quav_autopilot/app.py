@@ -106,6 +106,9 @@ class Autopilot:
             from .telemetry.recorder import ControlRecorder
             self.recorder = ControlRecorder(log)
         self._logged_plan = None        # the manoeuvre whose path is in the log
+        self._ref_t = None              # time of the reference the last control step computed
+        self._ref_logged_t = None       # ... and of the last one in /autopilot/reference_position
+        self._ref_add = None if self.recorder is None else self.recorder.reference.add
         # the plant's pack, as its BATTERY_STATUS reports it (payload kept on the hot path, read after it)
         self._battery_payload: bytes | None = None
         self.battery_failsafe = BatteryFailsafe(BatteryFailsafeConfig.of(cfg.battery))
@@ -361,6 +364,7 @@ class Autopilot:
             self.control_errors += 1
             return
         self.ref = ref
+        self._ref_t = t
         self._track(t, sup)
 
     def _failsafe_step(self, t: float, s) -> None:
@@ -456,6 +460,10 @@ class Autopilot:
                 vehicle.publish_control(ControlOutputs(
                     self.commands, c.thrust, self._thrust_max, c.eta_d, self.ref.p, c.outer.error, c.f_hat,
                     c.tau_hat, self.supervisor.progress(now), True))
+        if self._ref_t != self._ref_logged_t and self._ref_add is not None and self.ref is not None:
+            self._ref_logged_t = t_ref = self._ref_t
+            p = self.ref.p
+            self._ref_add(t_ref, p[0], p[1], p[2])
         if self._battery_payload is not None:
             self._battery(now)
         fdi = self.fdi

@@ -46,8 +46,9 @@ Hot path per lockstep step: parse the reply, step the plant, build and send the 
 as ``step_us`` (work between the reply's arrival and the sample's send, pacing excluded) and
 ``log_us``.
 
-The log (plant.mcap, simulated time): TruthRecorder's /plant/truth and /plant/wrench at
-``log_rate_hz``, /plant/battery at each BATTERY_STATUS sent (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
+The log (plant.mcap, simulated time): TruthRecorder's /plant/truth_position at every step (packed
+float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_hz``, /plant/battery at each
+BATTERY_STATUS sent (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
 disarmed, auto, bad_controls, timeout, stop and fault_command (a MAV_CMD_INJECT_FAILURE from the
 autopilot, as answered, at the plant time it arrived) from here), metadata ``plant`` (scenario, vehicle,
@@ -218,6 +219,7 @@ class Runner:
                 self.log.metadata("plant", cfg.describe())
                 self.log.metadata("sensors", cfg.sensors.as_dict())
                 self.rec = TruthRecorder(self.log)
+            self._truth_add = None if self.rec is None else self.rec.positions.add
             self.fault_server = None
             self._setup_faults()
         except BaseException:
@@ -356,10 +358,13 @@ class Runner:
         if hil.battery_reported and self.rec is not None:
             self.rec.battery(t_us * 1e-6, hil.pack)
         x = plant.state
-        self._judge(t_us * 1e-6, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
+        t = t_us * 1e-6
+        self._judge(t, x[0:3], x[6:10], x[5], plant.rotor_speeds, plant.on_ground)
+        if self._truth_add is not None:             # every step: the truth the orchestrator scores
+            self._truth_add(t, x[0], x[1], x[2])
         changed = plant.held != self._held or plant.on_ground != self._ground
         if self.rec is not None and (t_us >= self._next_log_us or changed):
-            self.rec.record(plant)
+            self.rec.record(plant, hil.omega_cmd)
             if t_us >= self._next_log_us:
                 self._next_log_us += self._log_period_us
                 if self._next_log_us <= t_us:

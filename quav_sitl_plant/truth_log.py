@@ -1,9 +1,14 @@
 """What the plant writes to its MCAP log (simulated time): the truth and what acts on the vehicle.
 
   /plant/truth    p, v (NED), q (w,x,y,z), omega (body), eta (roll, pitch, yaw)
+  /plant/truth_position  t, p (NED) of every physics step whatever the log rate, packed float64 rows
+                  (quav_telemetry.BlockChannel, one message per 1000 steps): what the orchestrator scores
+                  against the autopilot's /autopilot/reference_position (gcs_tools/truth_score.py)
   /plant/wrench   thrust [N], rotor torque [N m] (body), external force (world) and torque (body) with the
                   faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
-                  torque [N m] body): the disturbance the wrench estimator sees is f_ext, tau_ext plus that
+                  torque [N m] body), and the rotor speeds the autopilot commanded for the step just taken
+                  (`commanded`): the disturbance the wrench estimator sees is f_ext, tau_ext plus the rotors'
+                  wrench at `commanded` minus the delivered one (thrust, torque)
   /plant/battery  the pack at each BATTERY_STATUS it sends (battery.report_hz): terminal voltage [V],
                   load current [A], remaining (what it reports, 0..1), charge (by charge counted), used
                   [mAh], energy [J], live cells
@@ -16,7 +21,8 @@ from quav_telemetry import LogWriter
 
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
-          "deficit_thrust": "float", "deficit_torque": 3}
+          "deficit_thrust": "float", "deficit_torque": 3, "commanded": 4}
+TRUTH_POSITION = {"t": "float", "p": 3}
 BATTERY = {"t": "float", "voltage_v": "float", "current_a": "float", "remaining": "float", "charge": "float",
            "used_mah": "float", "energy_j": "float", "live_cells": "int"}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
@@ -32,16 +38,22 @@ class TruthRecorder:
                                        "energy_j": "J"})
         # Foxglove / Lichtblick: the 3D panel draws this pose inside the z-up world of /tf
         self.pose = log.pose_channel("/plant/pose", description="ground-truth pose (foxglove.PoseInFrame, NED)")
+        self.positions = log.block_channel("/plant/truth_position", TRUTH_POSITION,
+                                           description="true position at every physics step (packed float64)",
+                                           units={"t": "s", "p": "m NED"})
         log.frame_transform(0.0)
         self._ground = None
         self._held = None
 
-    def record(self, plant) -> None:
+    def record(self, plant, commanded=None) -> None:
+        """One sample; commanded: the rotor speeds [rad/s] the autopilot asked for over the step just
+        taken (the HIL link's latest command; absent: the rotor speeds themselves)."""
         t = plant.t
         self.truth.write(t, (t, plant.position, plant.velocity, plant.quaternion, plant.body_rates, plant.euler))
         dth, dtau = plant.rotor_deficit if plant.rotor_faults_active else _NO_DEFICIT
         self.wrench.write(t, (t, plant.thrust, plant.rotor_torque, plant.external_force_world,
-                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau))
+                              plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau,
+                              plant.rotor_speeds if commanded is None else commanded))
         self.pose.write(t, plant.position, plant.quaternion)
         if plant.on_ground != self._ground:
             if self._ground is not None:
