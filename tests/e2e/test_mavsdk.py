@@ -522,11 +522,11 @@ def test_mavsdk_failure_plugin_injects_through_the_vehicle_into_the_plant(sitl):
         assert v.read_param("SYS_FAILURE_EN").value == 1
         failure = Failure(system)
         assert inject(FailureUnit.SENSOR_GPS, FailureType.OFF) == FailureResult.SUCCESS
-        assert inject(FailureUnit.SYSTEM_BATTERY, FailureType.OFF) == FailureResult.UNSUPPORTED
+        assert inject(FailureUnit.SYSTEM_SERVO, FailureType.OFF) == FailureResult.UNSUPPORTED
         assert inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 7) == FailureResult.DENIED
         assert inject(FailureUnit.SENSOR_GPS, FailureType.OK) == FailureResult.SUCCESS
         ses.until(lambda: any("not 7" in t for t in rec.texts), 5.0, "MAVSDK got no reason for motor 7")
-        assert any("SYSTEM_BATTERY is not simulated" in t for t in rec.texts), rec.texts
+        assert any("SYSTEM_SERVO is not simulated" in t for t in rec.texts), rec.texts
     ses.vehicle.stop()
     stats = ses.vehicle.plant.tagged("PLANT STATS")
     assert stats["faults"]["mavlink"] == {"accepted": 2, "refused": 2} and stats["faults"]["active"] == [], stats

@@ -111,10 +111,12 @@ class World:
 
 
 class NoGcs:
-    def poll(self):
+    """A GCS endpoint nobody talks to (gcs_endpoint.GcsEndpoint's interface as the runner uses it)."""
+
+    def receive(self, now: float, limit: int = 64) -> list:
         return []
 
-    def send(self, data) -> None:
+    def send(self, data, reply_to=None) -> None:
         pass
 
 
