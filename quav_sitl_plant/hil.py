@@ -168,6 +168,7 @@ class HilLink:
         self.sensor_link = None             # LinkChannel of the sensor stream, while a link fault acts
         self.actuator_link = None           # LinkChannel of the commands, while a link fault acts
         self.fault_events: list[dict] = []  # transitions not yet logged (the runner drains them)
+        self._odo_channel = None            # SensorChannel of "odometry" while a fault acts on it
         self._exact_sf = False              # faults act: the specific force from the plant's faulted terms
         self._applied = _ZERO4              # the command a faulted actuator link last let through
         # commands from the autopilot (MAV_CMD_INJECT_FAILURE): answers wait for the next sample
@@ -207,12 +208,17 @@ class HilLink:
         gps = sensors.gps(t_us, x)
         gt = sensors.ground_truth_due(t_us)
         self._counts.samples += 1
+        odo = self._odo_channel
+        # odometry faults other than off act on the position it reports (bias, drift, noise, stuck, delay,
+        # garbage); the ground truth (HIL_STATE_QUATERNION) is not touched
+        odo_p = odo.apply(t_us * 1e-6, (x[0], x[1], x[2])) if odo is not None and sensors.odometry_on else None
         try:
-            out = self._encode(t_us, x, sf, hs, gps, gt)
+            out = self._encode(t_us, x, sf, hs, gps, gt, odo_p)
         except (struct.error, OverflowError, ValueError):
             # a float beyond float32 range (a diverged state): clamp everything and send anyway
             self._counts.encode_fallback += 1
-            out = self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt)
+            out = self._encode(t_us, _finite(x), _finite(sf), _finite(hs[:-1]) + hs[-1:], gps, gt,
+                               None if odo_p is None else _finite(odo_p))
         if self._answers:                   # answers to the autopilot's commands ride with this sample
             out += self._answer_frames()
         if t_us >= self._bat_due_us:
@@ -246,7 +252,8 @@ class HilLink:
             _clamp(pack.used_mah, -1, 2**31 - 1), _clamp(pack.energy_j / 100.0, -1, 2**31 - 1),
             _clamp(pack.remaining * 100.0, 0, 100), 0, 0, (0, 0, 0, 0), 0, faults)
 
-    def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool) -> bytes:
+    def _encode(self, t_us: int, x: tuple, sf: tuple, hs: tuple, gps: tuple | None, gt: bool,
+                odo_p: tuple | None = None) -> bytes:
         enc = self.encoder
         out = enc.hil_sensor(t_us, *hs, 0)
         if self.sensors.odometry_on:
@@ -254,7 +261,8 @@ class HilLink:
                 vx, vy, vz = to_body(x[6], x[7], x[8], x[9], x[3], x[4], x[5])
             else:
                 vx, vy, vz = x[3], x[4], x[5]
-            out += enc.odometry(t_us, MAV_FRAME_LOCAL_NED, self._child, x[0], x[1], x[2], x[6:10],
+            px, py, pz = (x[0], x[1], x[2]) if odo_p is None else odo_p
+            out += enc.odometry(t_us, MAV_FRAME_LOCAL_NED, self._child, px, py, pz, x[6:10],
                                 vx, vy, vz, x[10], x[11], x[12], COVARIANCE_UNKNOWN,
                                 COVARIANCE_UNKNOWN, 0, MAV_ESTIMATOR_TYPE_MOCAP, 100)
         if gps is not None:
@@ -416,6 +424,7 @@ class HilLink:
         self.sensors.channels = sch.sensors
         odo = sch.sensors.get("odometry")
         self.sensors.set_odometry_off(odo is not None and odo.off)
+        self._odo_channel = odo if odo is not None and odo.active else None
         self.sensor_link = sch.links.get("sensor")
         actuator = sch.links.get("actuator")
         if actuator is not None and self.actuator_link is None:

@@ -325,7 +325,7 @@ class SensorSuite:
 
     def set_odometry_off(self, off: bool) -> None:
         """A live (timeline or Zenoh) sensor_off on "odometry": no ODOMETRY while it acts. (The other
-        sensor kinds on "odometry" are not applied to ODOMETRY yet.)"""
+        sensor kinds act on the position ODOMETRY reports: hil.py.)"""
         self._odometry_fault_off = off
         self.odometry_on = self._faults["odometry"] != "off" and not off
 

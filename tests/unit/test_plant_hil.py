@@ -278,6 +278,34 @@ def test_a_live_sensor_off_on_odometry_stops_odometry_from_its_step_until_it_end
     assert odometry == [True] * 6 + [False] * 3 + [True] * 3
 
 
+def test_odometry_faults_act_on_the_position_it_reports_and_not_on_the_ground_truth(vehicle):
+    from quav_sitl_plant.faults import FaultSchedule, parse_fault
+    from quav_sitl_plant.faults.apply import PlantFaults
+    plant = Plant(vehicle, 0.001, position=(0.0, 0.0, -2.0))
+    link = HilLink(plant, SensorSuite(sensor_config({"ground_truth": {"rate_hz": 1000.0}})))
+    faults = [parse_fault({"kind": "sensor_bias", "target": "odometry", "onset_s": 0.003, "duration_s": 0.003,
+                           "from_release": False, "params": {"bias": [1.0, -0.5, 0.25]}}),
+              parse_fault({"kind": "sensor_delay", "target": "odometry", "onset_s": 0.008, "duration_s": 0.004,
+                           "from_release": False, "params": {"samples": 2}})]
+    link.attach_faults(PlantFaults(FaultSchedule(faults, dt=plant.dt), vehicle))
+    rows = []
+    for _ in range(14):
+        m = decode_all(link.sample())
+        odo = m["ODOMETRY"][0]
+        rows.append(((odo.x, odo.y, odo.z), plant.position, "HIL_STATE_QUATERNION" in m))
+        link.advance()
+    truth = [r[1] for r in rows]
+    for k, (odo, _, gt) in enumerate(rows):
+        expect = truth[k]
+        if 4 <= k <= 6:       # the bias acts on the samples after the steps that begin at 3, 4 and 5 ms
+            expect = (truth[k][0] + 1.0, truth[k][1] - 0.5, truth[k][2] + 0.25)
+        elif 9 <= k <= 12:    # the delay: the oldest of the last 3 samples since its onset (the queue fills first)
+            expect = truth[max(9, k - 2)]
+        assert odo == pytest.approx(expect, abs=1e-6), k
+        assert gt                                   # the ground truth keeps coming, untouched
+    assert truth[12] != pytest.approx(truth[10], abs=1e-6)     # the vehicle moves: the delay is visible
+
+
 def test_noise_is_seeded_and_per_sensor(vehicle):
     def run(cfg):
         plant, link = held_link(vehicle)
