@@ -33,6 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gcs-port", type=int, help="our GCS UDP port (default 18570 + N; 0 = any free port)")
     p.add_argument("--gcs-remote", action="append", metavar="HOST:PORT",
                    help="where telemetry goes (repeatable; default 127.0.0.1:14550 and 127.0.0.1:14540 + N)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing on the GCS link with the key in FILE: 64 hex digits, or a passphrase "
+                        "(key = sha256 of it, as MAVProxy's `signing key`); unsigned frames are then refused")
+    p.add_argument("--no-signing-setup", action="store_true",
+                   help="refuse every SETUP_SIGNING (by default a key may be provisioned while none is set)")
     p.add_argument("--no-lockstep", action="store_true", help="run on the host's clock instead of HIL time")
     p.add_argument("--state-source", choices=("odometry", "ground_truth", "ground_truth_imu"),
                    help="odometry (mocap, default), ground_truth (HIL_STATE_QUATERNION), ground_truth_imu "
@@ -69,6 +74,41 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ParamFileError) as exc:
         print(f"quav-autopilot: {exc}", file=sys.stderr)
         return 2
+    except SigningSetupError as exc:
+        print(f"quav-autopilot: error: {exc}", file=sys.stderr)
+        return 2
+
+
+class SigningSetupError(Exception):
+    """The --signing-key file cannot be read or holds no key (the message never quotes its content)."""
+
+
+def read_signing_key(path: str) -> bytes:
+    """The key in a key file (quav_wire/signing.py:key_from_text gives the format)."""
+    from quav_wire.signing import SigningKeyError, key_from_text
+    try:
+        with open(path, encoding="ascii", errors="strict") as f:
+            text = f.read(4096)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SigningSetupError(f"cannot read the signing key file {path}: "
+                                f"{getattr(exc, 'strerror', None) or 'not an ASCII text file'}") from None
+    try:
+        return key_from_text(text)
+    except SigningKeyError as exc:
+        raise SigningSetupError(f"{path}: {exc}") from None
+
+
+def open_signing(key_file: str | None, unix_now: float):
+    """The GCS link's signing state: the key file's key (or none: off until a SETUP_SIGNING) and the
+    clock its timestamps follow. That clock is UTC, read here once by the I/O shell at start, plus the
+    vehicle's time (quav_wire/signing.py:LinkSigning.local_timestamp): the control code reads no wall
+    time, lockstep runs stay deterministic, and the timestamps still start near the GCS's UTC-based ones
+    (a stream more than a minute behind the receiver's is refused). Lockstep faster than real time runs
+    ahead of UTC, which the spec allows; slower, it falls behind, but every accepted GCS frame pulls it
+    up (never behind the newest accepted timestamp, as the spec says), and it is +1 per frame sent."""
+    from quav_wire.signing import LinkSigning, crc_extras, timestamp_of_unix
+    key = read_signing_key(key_file) if key_file else None
+    return LinkSigning(key, link_id=0, crc_extras=crc_extras(), epoch=timestamp_of_unix(unix_now))
 
 
 def _run(args) -> int:
@@ -115,8 +155,10 @@ def _run(args) -> int:
         c_over["model.inertia"] = args.inertia
     ctrl = (load_controller_config(args.controller, c_over) if args.controller
             else controller_config(overrides=c_over))
+    import time
+    signing = open_signing(args.signing_key, time.time())
     return serve(cfg, ctrl, args.out, " ".join(sys.argv), hil_port=args.hil_port, spin_us=max(0.0, args.spin_us),
-                 params_file=args.params)
+                 params_file=args.params, signing=signing, signing_setup=not args.no_signing_setup)
 
 
 def _replace(cfg, **kw):
@@ -125,8 +167,10 @@ def _replace(cfg, **kw):
 
 
 def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0, spin_us: float = 0.0,
-          params_file: str | None = None) -> int:
-    """Open the links and the log, run the loop until stopped, write the summary."""
+          params_file: str | None = None, signing=None, signing_setup: bool = True) -> int:
+    """Open the links and the log, run the loop until stopped, write the summary. signing: the GCS link's
+    quav_wire.signing.LinkSigning (None: none, SETUP_SIGNING unknown); signing_setup False: SETUP_SIGNING
+    is not handled (counted unknown), the key stays the key file's."""
     from quav_wire.transport import TcpLink, UdpLink, ZenohLink
 
     from .app import Autopilot
@@ -155,7 +199,8 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         if Path(params_file).exists():
             changed = ap.load_params(params_file)
             print(f"quav-autopilot: parameters from {params_file}: {len(changed)} changed", flush=True)
-    gcs = GcsLink(ap.vehicle, sysid=cfg.sysid, compid=cfg.compid, params=ap.param_service)
+    gcs = GcsLink(ap.vehicle, sysid=cfg.sysid, compid=cfg.compid, params=ap.param_service,
+                  signing=signing if signing_setup else None)
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
         hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)
@@ -163,14 +208,15 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         hil = TcpLink((cfg.plant_host, cfg.tcp_port), listen=False, connect_timeout_s=cfg.silence_timeout_s)
     else:
         hil = ZenohLink(cfg.sysid, "autopilot", cfg.zenoh_endpoint, listen=False, spin_s=spin_us * 1e-6)
-    ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes, own_sysid=cfg.sysid)
+    ep = GcsEndpoint(cfg.gcs_local_port, cfg.gcs_remotes, own_sysid=cfg.sysid, signing=signing)
     stop = Stop()
     stop.install()
     stop.requested = early_stop() is not None
     print(f"quav-autopilot: sysid {cfg.sysid}, HIL {cfg.transport} "
           f"{ {'udp': cfg.plant_port, 'tcp': cfg.tcp_port}.get(cfg.transport, cfg.zenoh_endpoint)}, GCS port {ep.port} -> "
           + ", ".join(f"{h}:{p}" for h, p in cfg.gcs_remotes)
-          + ("" if cfg.lockstep else ", real time"), flush=True)
+          + ("" if cfg.lockstep else ", real time")
+          + (", signed" if signing is not None and signing.key is not None else ""), flush=True)
     try:
         loop = run_lockstep if cfg.lockstep else run_realtime
         code = loop(ap, hil, ep, stop, cfg.silence_timeout_s, log=lambda m: print(m, flush=True))
@@ -178,6 +224,7 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
         summary = ap.mission_summary()
         stats = {**ap.stats_dict(), "gcs": gcs.link_stats,
                  "gcs_endpoint": ep.stats,
+                 "gcs_signing": None if signing is None else signing.stats,
                  "hil_link": hil.stats.as_dict()}
         if log is not None:
             if summary is not None:

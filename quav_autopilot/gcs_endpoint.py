@@ -15,6 +15,12 @@ known link; PX4 and mavlink-router learn a link's systems from what arrives on i
 
 `now` is the vehicle's time [s], passed in by the caller (the endpoint reads no clock). Malformed
 datagrams are counted, never raised.
+
+Signing (`signing`, a quav_wire.signing.LinkSigning shared with the GcsLink that handles SETUP_SIGNING):
+once it has a key, every frame is verified before it is decoded; unsigned (but for the accept-unsigned
+list), badly signed and replayed frames are dropped and counted there, so they never reach the vehicle,
+never make a peer and never count as a GCS heartbeat; verified messages are marked signed
+(`get_signed()`); everything sent is signed. Without a key it costs one attribute test per datagram.
 """
 from __future__ import annotations
 
@@ -46,7 +52,7 @@ class Datagram:
 class GcsEndpoint:
     def __init__(self, local_port: int, remotes, host: str = "127.0.0.1", *, own_sysid: int | None = None,
                  peer_timeout_s: float = PEER_TIMEOUT_S, max_peers: int = MAX_PEERS,
-                 reply_ratio: float = REPLY_RATIO):
+                 reply_ratio: float = REPLY_RATIO, signing=None):
         check_loopback(host)
         for h, _ in remotes:
             check_loopback(h)
@@ -66,6 +72,7 @@ class GcsEndpoint:
         self.peers_refused = self.peers_expired = 0
         self.stranger_datagrams = self.stranger_bytes_in = self.stranger_bytes_out = 0
         self.stranger_refused = 0           # answers to strangers dropped beyond their credit
+        self.signing = signing              # quav_wire.signing.LinkSigning, or None
 
     @property
     def port(self) -> int:
@@ -83,6 +90,8 @@ class GcsEndpoint:
         """The datagrams received since the last call (never blocks); expires silent peers first."""
         if self.peers:
             self._expire(now)
+        if self.signing is not None:
+            self.signing.now = now          # the vehicle time outgoing signatures are stamped with
         out = []
         for _ in range(limit):
             try:
@@ -116,11 +125,20 @@ class GcsEndpoint:
         st = self.frames.stats
         before = st.garbage_bytes + st.bad_crc + st.truncated
         msgs = []
+        sig = self.signing
+        if sig is not None and sig.key is None:
+            sig = None
         for frame in self.frames.feed(data):
+            if sig is not None and sig.check(frame.raw, frame.msgid, frame.sysid, frame.compid, frame.version):
+                continue                    # refused: counted by reason in sig.refused
             try:
-                msgs.append(self.mav.decode(bytearray(frame.raw)))
+                m = self.mav.decode(bytearray(frame.raw))
             except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
                 self.bad += 1
+                continue
+            if sig is not None and frame.signed:
+                m._signed, m._link_id = True, frame.raw[-13]    # verified above (pymavlink has no key)
+            msgs.append(m)
         if st.garbage_bytes + st.bad_crc + st.truncated > before:
             self.bad += 1
         return msgs
@@ -145,6 +163,9 @@ class GcsEndpoint:
 
     def send(self, data: bytes, reply_to: Datagram | None = None) -> None:
         """To every route; and, answering a stranger's datagram, to it while its credit lasts."""
+        sig = self.signing
+        if sig is not None and sig.key is not None:
+            data = sig.sign(data)
         for addr in self.routes:
             self._sendto(data, addr)
         if reply_to is not None and reply_to.credit is not None:

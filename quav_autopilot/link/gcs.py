@@ -28,6 +28,11 @@ counted, `authority.py` says which and how each is answered):
   default a read-only `ParamTable`, params.py);
 * REQUEST_DATA_STREAM -> telemetry.py;
 * PING requests (target 0/0) are answered to their sender, as PX4 does;
+* SETUP_SIGNING (with `signing`, the link's quav_wire.signing.LinkSigning) -> `_on_setup_signing`: the
+  key is taken while none is set, and once one is, only from a frame signed with it (the GCS endpoint
+  has verified it; an unsigned one never gets here); from a system that may command only; all-zero key
+  and timestamp 0 turn signing off (ArduPilot's and PX4's rule). It has no answer in the protocol: one
+  STATUSTEXT says signing on/off/refused, never the key. Without `signing`, it is an unknown type;
 * HEARTBEAT (GCS presence, `peers`; a MAV_TYPE_GCS one from a system that may command is the link-loss
   failsafe's `gcs_heartbeat`), TIMESYNC (answered as PX4 does), SYSTEM_TIME, RADIO_STATUS,
   COMMAND_ACK, STATUSTEXT: accepted without reply; anything else is counted by type as unknown.
@@ -101,7 +106,8 @@ class GcsLink:
 
     def __init__(self, vehicle: Orders, *, sysid: int = 1, compid: int = MAV_COMP_ID_AUTOPILOT1,
                  config: GcsConfig | None = None, params: Any = None,
-                 mission: MissionServer | None = None, allowed_gcs: Callable[[], Sequence[int]] | None = None) -> None:
+                 mission: MissionServer | None = None, allowed_gcs: Callable[[], Sequence[int]] | None = None,
+                 signing: Any = None) -> None:
         self.orders = vehicle
         self.sysid, self.compid = sysid, compid
         self.cfg = config or GcsConfig()
@@ -129,6 +135,8 @@ class GcsLink:
                                       progress_period_s=self.cfg.progress_period_s)
         self.authority = Authority(allowed_gcs or self._allowed_from_params(), QUERY_COMMANDS)
         self._current_dirty = False        # a MISSION_CURRENT is owed (plan or current item changed)
+        self.signing = signing              # quav_wire.signing.LinkSigning shared with the endpoint, or None
+        self.signing_setup = {"accepted": 0, "refused": 0}
         self.peers: dict[Peer, tuple[float, int]] = {}   # HEARTBEAT senders -> (last time, MAV_TYPE)
         self._last_seq: dict[Peer, int] = {}
         # counters
@@ -223,6 +231,7 @@ class GcsLink:
             "sent_types": dict(self.sent_types),
             "peers": {f"{s}/{c}": t for (s, c), (t, _) in self.peers.items()},
             "refused_not_allowed": dict(self.authority.refused),
+            "setup_signing": dict(self.signing_setup),
         }
 
     # ------------------------------------------------------------------ input
@@ -290,9 +299,31 @@ class GcsLink:
             elif name == "TIMESYNC" and msg.tc1 == 0:   # a request: answer with our time [ns]
                 return [self._mav.timesync_encode(time_ns(now), msg.ts1)]
             return []
+        if name == "SETUP_SIGNING" and self.signing is not None:
+            return self._on_setup_signing(msg, src)
         self.unknown += 1
         self.unknown_types[name] = self.unknown_types.get(name, 0) + 1
         return []
+
+    def _on_setup_signing(self, msg, src: Peer) -> list:
+        """A key from a GCS (see the module docstring for who may give one); answered by one STATUSTEXT."""
+        sig = self.signing
+        if not self.authority.may_command(src[0]):
+            why = f"signing setup refused: system {src[0]} is not an allowed GCS"
+        elif sig.key is not None and not msg.get_signed():
+            why = "signing setup refused: a key is set, send it signed with that key"
+        else:
+            why = None
+        if why is not None:
+            self.signing_setup["refused"] += 1
+            return self.say(why, MAV_SEVERITY_WARNING)
+        try:
+            on = sig.set_key(bytes(msg.secret_key), int(msg.initial_timestamp))
+        except ValueError:
+            self.signing_setup["refused"] += 1
+            return self.say("signing setup refused: not a 32-byte key", MAV_SEVERITY_WARNING)
+        self.signing_setup["accepted"] += 1
+        return self.say(f"signing {'on' if on else 'off'} (key from system {src[0]})", MAV_SEVERITY_INFO)
 
     def _refuse(self, name: str, msg, src: Peer, why: str) -> list:
         """A guarded message the sender may not send (authority.py): counted, answered as its protocol

@@ -1,0 +1,230 @@
+"""Signing on the vehicle's GCS link: a GcsLink behind a real GcsEndpoint on loopback, served by the
+runner's _service_gcs on simulated time, a signed vehicle and GCS sockets signing (or not) with pymavlink."""
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import types
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from quav_autopilot.cli import SigningSetupError, open_signing, read_signing_key  # noqa: E402
+from quav_autopilot.estimation.state import VehicleState  # noqa: E402
+from quav_autopilot.gcs_endpoint import GcsEndpoint  # noqa: E402
+from quav_autopilot.link.gcs import GcsLink  # noqa: E402
+from quav_autopilot.runner import _service_gcs  # noqa: E402
+from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig  # noqa: E402
+from quav_autopilot.vehicle import Vehicle  # noqa: E402
+from quav_wire import signing as sg  # noqa: E402
+
+KEY = bytes(range(100, 132))
+UNIX_NOW = 1.8e9
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_REQUEST_MESSAGE = 512
+
+
+class Net:
+    """The vehicle's GCS side with `signing` (a LinkSigning), and GCS sockets."""
+
+    def __init__(self, key: bytes | None, setup: bool = True):
+        self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: None)
+        self.vehicle = Vehicle(self.sup)
+        self.signing = sg.LinkSigning(key, crc_extras=sg.crc_extras(), epoch=sg.timestamp_of_unix(UNIX_NOW))
+        self.link = GcsLink(self.vehicle, signing=self.signing if setup else None)
+        self.ep = GcsEndpoint(0, [], own_sysid=1, signing=self.signing)
+        self.ap = types.SimpleNamespace(gcs=self.link, loop_error=lambda *a: None)
+        self.state = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.sup.observe(self.state)
+        self.vehicle.publish_state(self.state)
+        self.now = 0.0
+        self.socks: dict[str, socket.socket] = {}
+        self.got: dict[str, list[bytes]] = {}
+        self.gcs_heartbeats: list[float] = []
+        self.vehicle.gcs_heartbeat = self.gcs_heartbeats.append     # what the link-loss failsafe hears
+
+    def gcs(self, name, key: bytes | None, sysid=255, ts=None):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.setblocking(False)
+        mav = mavlink.MAVLink(None, sysid, 190)
+        if key is not None:
+            mav.signing.secret_key, mav.signing.sign_outgoing = key, True
+            mav.signing.timestamp = sg.timestamp_of_unix(UNIX_NOW) if ts is None else ts
+        self.socks[name], self.got[name] = s, []
+        return mav
+
+    def tell(self, name, mav, msg) -> bytes:
+        data = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
+        return data
+
+    def raw(self, name, data: bytes) -> None:
+        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
+
+    def run(self, seconds):
+        for _ in range(int(round(seconds / 0.004))):
+            self.now += 0.004
+            self.vehicle.publish_state(dataclasses.replace(self.state, t=self.now))
+            _service_gcs(self.ap, self.ep, self.now)
+            for name, s in self.socks.items():
+                while True:
+                    try:
+                        self.got[name].append(s.recv(65536))
+                    except BlockingIOError:
+                        break
+
+    def heard(self, name, key: bytes | None = None):
+        p = mavlink.MAVLink(None)
+        if key is not None:
+            p.signing.secret_key = key
+        out = []
+        for d in self.got[name]:
+            try:
+                out += p.parse_buffer(d) or []
+            except mavlink.MAVError:
+                out.append("REFUSED")
+        return out
+
+    def close(self):
+        self.ep.close()
+        for s in self.socks.values():
+            s.close()
+
+
+@pytest.fixture
+def signed_net():
+    net = Net(KEY)
+    yield net
+    net.close()
+
+
+def _hb(mav):
+    return mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4)
+
+
+def _arm(mav):
+    return mav.command_long_encode(1, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+
+
+def test_a_signed_gcs_is_a_peer_and_is_answered_with_signed_frames(signed_net):
+    net = signed_net
+    g = net.gcs("gcs", KEY)
+    net.tell("gcs", g, _hb(g))
+    net.tell("gcs", g, g.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0))
+    net.run(0.5)
+    assert len(net.ep.peers) == 1 and net.gcs_heartbeats, "a signed HEARTBEAT registers the GCS"
+    msgs = net.heard("gcs", KEY)
+    kinds = [m.get_type() for m in msgs]
+    assert "COMMAND_ACK" in kinds and "AUTOPILOT_VERSION" in kinds and kinds.count("ATTITUDE") >= 20
+    assert all(m.get_signed() for m in msgs), "every frame the vehicle sends is signed (and verifies)"
+    assert all(d[2] & sg.SIGNED for d in net.got["gcs"])
+    stamps = [sg.frame_timestamp(d) for d in net.got["gcs"]]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    assert net.signing.accepted == 2 and net.signing.signed_out == len(net.got["gcs"])
+    # an unkeyed listener cannot read them as valid with a wrong key
+    assert set(net.heard("gcs", bytes(32 * [1]))) == {"REFUSED"}
+
+
+def test_unsigned_and_badly_signed_frames_are_dropped_counted_and_make_no_peer(signed_net):
+    net = signed_net
+    u = net.gcs("unsigned", None)
+    w = net.gcs("wrong_key", bytes(32 * [9]))
+    for name, mav in (("unsigned", u), ("wrong_key", w)):
+        net.tell(name, mav, _hb(mav))
+        net.tell(name, mav, _arm(mav))
+    r = net.gcs("radio", None, sysid=51)
+    net.tell("radio", r, r.radio_status_encode(200, 190, 90, 10, 10, 0, 0))   # let through unsigned
+    net.run(1.0)
+    assert net.signing.refused["unsigned"] == 2 and net.signing.refused["bad_signature"] == 2
+    assert net.signing.unsigned_allowed == 1 and net.link.silent == 1        # RADIO_STATUS reached the link
+    assert net.ep.peers == {} and net.gcs_heartbeats == [] and net.link.peers == {}
+    assert not net.sup.armed and net.link.commands_by_result == {}
+    assert net.got["unsigned"] == [] and net.got["wrong_key"] == []          # no answer, no stream
+
+
+def test_a_replayed_signed_arm_is_refused(signed_net):
+    net = signed_net
+    g = net.gcs("gcs", KEY)
+    net.tell("gcs", g, _hb(g))
+    net.run(0.1)
+    captured = net.tell("gcs", g, g.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0))
+    net.run(0.1)
+    before = net.link.commands_by_result.copy()
+    net.gcs("attacker", None)
+    net.raw("attacker", captured)
+    net.raw("gcs", captured)
+    net.run(0.1)
+    assert net.signing.refused["replay"] == 2 and net.link.commands_by_result == before
+
+
+def test_setup_signing_provisions_a_key_while_none_is_set_then_only_signed():
+    net = Net(None)
+    try:
+        g = net.gcs("gcs", None)
+        net.tell("gcs", g, _hb(g))
+        net.run(0.1)
+        assert net.ep.peers and all(not d[2] & sg.SIGNED for d in net.got["gcs"])      # off: as before
+        net.got["gcs"].clear()
+        net.tell("gcs", g, g.setup_signing_encode(1, 1, list(KEY), sg.timestamp_of_unix(UNIX_NOW) + 500))
+        net.run(0.1)
+        assert "REFUSED" not in net.heard("gcs", KEY)                   # from then on, all signed
+        assert net.signing.key == KEY and net.link.signing_setup == {"accepted": 1, "refused": 0}
+        texts = [m.text for m in net.heard("gcs", KEY) if m.get_type() == "STATUSTEXT"]
+        assert any("signing on" in t for t in texts)
+        net.got["gcs"].clear()
+        net.tell("gcs", g, _arm(g))                                     # still unsigned: refused now
+        other = list(bytes(32 * [5]))
+        net.tell("gcs", g, g.setup_signing_encode(1, 1, other, 1))      # unsigned: cannot change the key
+        net.run(0.1)
+        assert net.signing.key == KEY and net.signing.refused["unsigned"] == 2
+        g.signing.secret_key, g.signing.sign_outgoing = KEY, True
+        g.signing.timestamp = net.signing.timestamp + 1
+        net.tell("gcs", g, g.setup_signing_encode(1, 1, [0] * 32, 0))   # signed, all zero: signing off
+        net.run(0.1)
+        assert net.signing.key is None and net.link.signing_setup["accepted"] == 2
+        for d in net.got["gcs"] + [b"AUTOPILOT STATS " + str(net.link.link_stats).encode(),
+                                   str(net.signing.stats).encode(), str(net.ep.stats).encode()]:
+            assert KEY not in d and KEY.hex().encode() not in d
+    finally:
+        net.close()
+
+
+def test_setup_signing_refused_from_a_system_not_allowed_and_when_setup_is_off():
+    net = Net(None)
+    try:
+        net.link.authority.slots = lambda: [42, 0, 0, 0]
+        g = net.gcs("gcs", None, sysid=7)
+        net.tell("gcs", g, g.setup_signing_encode(1, 1, list(KEY), 1))
+        net.run(0.1)
+        assert net.signing.key is None and net.link.signing_setup["refused"] == 1
+    finally:
+        net.close()
+    net = Net(None, setup=False)                     # quav-autopilot --no-signing-setup
+    try:
+        g = net.gcs("gcs", None)
+        net.tell("gcs", g, g.setup_signing_encode(1, 1, list(KEY), 1))
+        net.run(0.1)
+        assert net.signing.key is None and net.link.unknown_types == {"SETUP_SIGNING": 1}
+    finally:
+        net.close()
+
+
+def test_key_file_hex_or_passphrase_and_clear_errors(tmp_path):
+    hexfile, phrase, empty = tmp_path / "k.hex", tmp_path / "k.txt", tmp_path / "empty"
+    hexfile.write_text(KEY.hex() + "\n")
+    phrase.write_text("correct horse\n")
+    empty.write_text("\n")
+    assert read_signing_key(str(hexfile)) == KEY
+    import hashlib
+    assert read_signing_key(str(phrase)) == hashlib.sha256(b"correct horse").digest()
+    for bad in (empty, tmp_path / "missing"):
+        with pytest.raises(SigningSetupError) as exc:
+            read_signing_key(str(bad))
+        assert str(bad) in str(exc.value)
+    s = open_signing(str(hexfile), UNIX_NOW)
+    assert s.key == KEY and s.epoch == sg.timestamp_of_unix(UNIX_NOW) and KEY.hex() not in repr(s)
