@@ -111,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
                                "3 status, 600 wait)")
         conn.add_argument("--connect-timeout", type=_seconds, default=argparse.SUPPRESS, metavar="S",
                           help="wall seconds to hear the vehicle (default 10)")
+        conn.add_argument("--signing-key", default=argparse.SUPPRESS, metavar="FILE",
+                          help="MAVLink 2 signing with the key in FILE (64 hex digits, or a passphrase as "
+                               "MAVProxy's `signing key`): sign what we send, refuse what is not signed")
         return conn
 
     conn = connection_options(True)
@@ -218,7 +221,7 @@ def _defaults(args: argparse.Namespace) -> argparse.Namespace:
             raise UsageError(f"--instance {args.instance} is system id {args.instance + 1}, not --sysid {args.sysid}")
         args.sysid = args.instance + 1
     for key, value in (("listen", ("127.0.0.1", 14550)), ("sysid", 1), ("timeout", None),
-                       ("connect_timeout", 10.0)):
+                       ("connect_timeout", 10.0), ("signing_key", None)):
         if not hasattr(args, key):
             setattr(args, key, value)
     return args
@@ -361,8 +364,15 @@ def _run_online(args) -> int:
             fault_params(args.unit, getattr(args, "type", "ok"), args.failure_instance)
         except ValueError as exc:              # an unknown name is reported before any connection
             raise UsageError(str(exc)) from None
+    key = None
+    if args.signing_key:
+        from quav_wire.keyfile import KeyFileError, read_key_file
+        try:
+            key = read_key_file(args.signing_key)
+        except KeyFileError as exc:
+            raise UsageError(str(exc)) from None
     try:
-        link = c.connect(args.listen, args.sysid, args.connect_timeout)
+        link = c.connect(args.listen, args.sysid, args.connect_timeout, signing_key=key)
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc} "
                          f"(is another ground station using the port?)") from None

@@ -63,19 +63,23 @@ class Link:
     clock_running: bool
 
 
-def connect(listen: tuple[str, int], sysid: int, connect_timeout: float = 10.0) -> Link:
+def connect(listen: tuple[str, int], sysid: int, connect_timeout: float = 10.0,
+            signing_key: bytes | None = None) -> Link:
     """Listen on `listen`, wait (wall clock) for system `sysid`'s heartbeat, then for its clock.
 
     Raises OSError if the port cannot be bound, LinkLost if the vehicle is not heard within
     `connect_timeout` wall seconds. The vehicle's clock is the time_boot_ms of its telemetry; a
     vehicle that sends heartbeats but no timed telemetry (e.g. no state estimate yet because the plant
     is not running) is still connected, with `clock_running` False."""
-    v = VehicleConnection(listen, target_system=sysid, silence_cap_s=max(connect_timeout, 1.0))
+    v = VehicleConnection(listen, target_system=sysid, silence_cap_s=max(connect_timeout, 1.0),
+                          signing_key=signing_key)
     try:
         if not v.wait_heartbeat(connect_timeout):
+            why = (f"; {v.signing_refused} of its frames failed the signature check (wrong --signing-key, or "
+                   f"the vehicle does not sign)" if v.signing_refused else "")
             raise LinkLost(f"no heartbeat from system {sysid} on {listen[0]}:{listen[1]} within "
                            f"{connect_timeout:g} s (is the autopilot running and sending its telemetry "
-                           f"to this port?)")
+                           f"to this port?){why}")
         end = time.monotonic() + min(connect_timeout, 2.0)
         while v.vehicle_time <= 0.0 and time.monotonic() < end:
             v.pump(0.05)
@@ -108,6 +112,15 @@ def _texts_since(v: VehicleConnection, before: int) -> list[str]:
     return [t for _, _, t in v.texts[before:]]
 
 
+def _unsigned_hint(v: VehicleConnection) -> str:
+    if v.vehicle_signs and v.mav.signing.secret_key is None:
+        return ("; the vehicle signs its messages (MAVLink 2 signing) and drops unsigned ones: "
+                "give its key with --signing-key FILE")
+    if v.signing_refused:
+        return f"; {v.signing_refused} of its frames failed our signature check: is --signing-key the vehicle's key?"
+    return ""
+
+
 def command(v: VehicleConnection, cmd: int, params, what: str, timeout_s: float,
             on_progress: Callable[[int], None] | None = None) -> list[str]:
     """COMMAND_LONG with retransmissions within timeout_s vehicle seconds; returns the STATUSTEXTs
@@ -121,7 +134,7 @@ def command(v: VehicleConnection, cmd: int, params, what: str, timeout_s: float,
             raise Refused(f"{what}: the vehicle stopped reporting progress for {timeout_s:g} s "
                           f"(vehicle time)") from None
         raise Refused(f"{what}: no COMMAND_ACK from the vehicle within {timeout_s:g} s "
-                      f"(vehicle time)") from None
+                      f"(vehicle time){_unsigned_hint(v)}") from None
     if result != 0:
         # the reason is a STATUSTEXT sent right after the ACK (its own datagram): collect it
         v.wait(lambda: len(v.texts) > before, 0.5)

@@ -8,6 +8,11 @@ of a HEARTBEAT, quav_autopilot/gcs_endpoint.py; its GCS link-loss failsafe watch
 station whose silence should count as a lost link. Every wait is bounded in the vehicle's time (time_boot_ms of its
 messages: simulated time in lockstep), so a test or a script behaves the same at any speed factor; a
 wall-clock cap only guards against a vehicle that has stopped talking altogether.
+
+Signing (`signing_key`, 32 bytes): pymavlink's own signing signs what we send (link id 0, timestamps
+from UTC now, then +1 per frame and never behind the vehicle's) and checks what we receive; unsigned
+or badly signed frames from the vehicle are dropped and counted (`signing_refused`). Without a key,
+`vehicle_signs` tells that the vehicle signs (it then refuses what we send unsigned).
 """
 from __future__ import annotations
 
@@ -51,11 +56,19 @@ class CommandFailed(RuntimeError):
 class VehicleConnection:
     def __init__(self, listen: tuple[str, int] = ("127.0.0.1", 14550), target_system: int = 1,
                  target_component: int = 1, sysid: int = GCS_SYSID, compid: int = GCS_COMPID,
-                 silence_cap_s: float = 30.0, heartbeat_period_s: float | None = 1.0):
+                 silence_cap_s: float = 30.0, heartbeat_period_s: float | None = 1.0,
+                 signing_key: bytes | None = None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(listen)
         self.sock.settimeout(0.05)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.signing_refused = 0         # frames of the vehicle refused by the signature check
+        self.vehicle_signs = False       # a signed frame from the vehicle was heard
+        if signing_key is not None:
+            from quav_wire.signing import timestamp_of_unix
+            sig = self.mav.signing
+            sig.secret_key, sig.sign_outgoing, sig.link_id = bytes(signing_key), True, 0
+            sig.timestamp = timestamp_of_unix(time.time())
         self.frames = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
         self.target = (target_system, target_component)
         self.vehicle_addr: tuple[str, int] | None = None
@@ -103,8 +116,14 @@ class VehicleConnection:
             for frame in self.frames.feed(data):       # per datagram: garbage never swallows the next
                 if frame.sysid != self.target[0]:
                     continue
+                if frame.signed:
+                    self.vehicle_signs = True
                 try:
                     m = self.mav.decode(bytearray(frame.raw))
+                except mavlink.MAVError as exc:
+                    if "signature" in str(exc):
+                        self.signing_refused += 1
+                    continue
                 except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
                     continue
                 if self.vehicle_addr is None or m.get_type() == "HEARTBEAT":

@@ -66,7 +66,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                     inertia=args.inertia, out=args.out, instance=args.instance, free_ports=args.free_ports,
                     controller_set=_parse_set(args.set), profile=args.profile, spin_us=args.spin_us,
                     log_rate=args.log_rate if args.log_rate is not None else 100.0,
-                    mission=args.mission, quiet=args.json)
+                    mission=args.mission, quiet=args.json, signing_key=args.signing_key)
     status, summary = fly_sitl(o)
     if args.json:
         print(json.dumps(summary))
@@ -113,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--spin-us", type=float, default=300.0,
                      help="UDP lockstep: both processes busy-poll this long before sleeping (default 300; 0 off)")
     run.add_argument("--profile", help="gain profile: default (general use; the default), paper, robust, or a file")
+    run.add_argument("--signing-key", metavar="FILE",
+                     help="MAVLink 2 signing on the GCS link: the autopilot gets --signing-key FILE and the "
+                          "run's own ground station signs with it (64 hex digits, or a passphrase)"),
     run.set_defaults(func=cmd_run)
     tab = sub.add_parser("paper-table", help="fly S1..S5 with both inertia sets; print the Markdown table")
     tab.add_argument("--delay", type=int, default=0, help="extra steps of actuation delay")

@@ -6,6 +6,7 @@ import json
 import sys
 
 from quav_config import ConfigError, load_toml
+from quav_wire.keyfile import KeyFileError, read_key_file
 from quav_wire.lifetime import catch_stop_signals, early_stop, end_with_parent
 
 from .params import ParamFileError
@@ -74,28 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ParamFileError) as exc:
         print(f"quav-autopilot: {exc}", file=sys.stderr)
         return 2
-    except SigningSetupError as exc:
+    except KeyFileError as exc:
         print(f"quav-autopilot: error: {exc}", file=sys.stderr)
         return 2
-
-
-class SigningSetupError(Exception):
-    """The --signing-key file cannot be read or holds no key (the message never quotes its content)."""
-
-
-def read_signing_key(path: str) -> bytes:
-    """The key in a key file (quav_wire/signing.py:key_from_text gives the format)."""
-    from quav_wire.signing import SigningKeyError, key_from_text
-    try:
-        with open(path, encoding="ascii", errors="strict") as f:
-            text = f.read(4096)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SigningSetupError(f"cannot read the signing key file {path}: "
-                                f"{getattr(exc, 'strerror', None) or 'not an ASCII text file'}") from None
-    try:
-        return key_from_text(text)
-    except SigningKeyError as exc:
-        raise SigningSetupError(f"{path}: {exc}") from None
 
 
 def open_signing(key_file: str | None, unix_now: float):
@@ -107,7 +89,7 @@ def open_signing(key_file: str | None, unix_now: float):
     ahead of UTC, which the spec allows; slower, it falls behind, but every accepted GCS frame pulls it
     up (never behind the newest accepted timestamp, as the spec says), and it is +1 per frame sent."""
     from quav_wire.signing import LinkSigning, crc_extras, timestamp_of_unix
-    key = read_signing_key(key_file) if key_file else None
+    key = read_key_file(key_file) if key_file else None
     return LinkSigning(key, link_id=0, crc_extras=crc_extras(), epoch=timestamp_of_unix(unix_now))
 
 

@@ -10,6 +10,7 @@ demand so the parser can also validate messages this codec does not decode.
     transport  UdpLink, TcpLink, ZenohLink: send(bytes) / recv(timeout_s) / close()
     lifetime   a started process ends with its starter (QUAV_PARENT_PID, PR_SET_PDEATHSIG)
     geodesy    the one NED <-> lat/lon map (PX4's azimuthal equidistant projection, 6371 km sphere)
+    signing    MAVLink 2 signing: sign, verify with the replay rules, count (sans-IO); keyfile reads a key
 """
 from __future__ import annotations
 

@@ -12,7 +12,8 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from quav_autopilot.cli import SigningSetupError, open_signing, read_signing_key  # noqa: E402
+from quav_autopilot.cli import open_signing  # noqa: E402
+from quav_wire.keyfile import KeyFileError, read_key_file  # noqa: E402
 from quav_autopilot.estimation.state import VehicleState  # noqa: E402
 from quav_autopilot.gcs_endpoint import GcsEndpoint  # noqa: E402
 from quav_autopilot.link.gcs import GcsLink  # noqa: E402
@@ -219,12 +220,12 @@ def test_key_file_hex_or_passphrase_and_clear_errors(tmp_path):
     hexfile.write_text(KEY.hex() + "\n")
     phrase.write_text("correct horse\n")
     empty.write_text("\n")
-    assert read_signing_key(str(hexfile)) == KEY
+    assert read_key_file(str(hexfile)) == KEY
     import hashlib
-    assert read_signing_key(str(phrase)) == hashlib.sha256(b"correct horse").digest()
+    assert read_key_file(str(phrase)) == hashlib.sha256(b"correct horse").digest()
     for bad in (empty, tmp_path / "missing"):
-        with pytest.raises(SigningSetupError) as exc:
-            read_signing_key(str(bad))
+        with pytest.raises(KeyFileError) as exc:
+            read_key_file(str(bad))
         assert str(bad) in str(exc.value)
     s = open_signing(str(hexfile), UNIX_NOW)
     assert s.key == KEY and s.epoch == sg.timestamp_of_unix(UNIX_NOW) and KEY.hex() not in repr(s)
