@@ -14,7 +14,8 @@ Run:  .venv/bin/python benchmarks/bench_signing.py [--n 3000] [--rounds 5]
    send to one route). The per-step lockstep path (runner.run_lockstep -> Autopilot.on_hil) has no
    signing code at all; the GCS side is served at 250 Hz.
 
-Timings are the best of --rounds interleaved rounds, so machine load hits both sides alike.
+Timings are the best chunk of 50 messages over --rounds interleaved passes (on and off alternate chunk by
+chunk), so a burst of machine load spoils a chunk, not the comparison.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ from quav_wire import signing as sg  # noqa: E402
 
 KEY = bytes(range(32))
 BEFORE_SIGNING = "a0d13a4"          # main before the signing branch
+CHUNK = 50                          # messages per timed chunk; the best chunk is kept
 
 
 def gcs_messages(mav: mavlink.MAVLink, n: int) -> list:
@@ -160,18 +162,20 @@ def main(argv: list[str] | None = None) -> int:
     frames = [f for d in signed for f in ep.frames.feed(d)]
     best_rx = {"off": 1e9, "on": 1e9, "check": 1e9}
     for _ in range(args.rounds):
-        best_rx["off"] = min(best_rx["off"], time_decode(ep, plain, None))
-        best_rx["on"] = min(best_rx["on"], time_decode(ep, signed, KEY))
-        best_rx["check"] = min(best_rx["check"], time_check(frames, KEY))
+        for i in range(0, args.n, CHUNK):       # short interleaved chunks: a load burst hits one chunk
+            best_rx["off"] = min(best_rx["off"], time_decode(ep, plain[i:i + CHUNK], None))
+            best_rx["on"] = min(best_rx["on"], time_decode(ep, signed[i:i + CHUNK], KEY))
+            best_rx["check"] = min(best_rx["check"], time_check(frames[i:i + CHUNK], KEY))
 
     link, second = vehicle_second()
     best_tx = {"off": 1e9, "on": 1e9}
-    for _ in range(args.rounds):
-        best_tx["off"] = min(best_tx["off"], time_encode(link, second, None))
-        s = sg.LinkSigning(KEY, crc_extras=sg.crc_extras(), epoch=sg.timestamp_of_unix(time.time()))
-        best_tx["on"] = min(best_tx["on"], time_encode(link, second, s))
+    signer = sg.LinkSigning(KEY, crc_extras=sg.crc_extras(), epoch=sg.timestamp_of_unix(time.time()))
+    for _ in range(args.rounds * max(1, args.n // len(second))):
+        for i in range(0, len(second), CHUNK):
+            best_tx["off"] = min(best_tx["off"], time_encode(link, second[i:i + CHUNK], None))
+            best_tx["on"] = min(best_tx["on"], time_encode(link, second[i:i + CHUNK], signer))
 
-    print(f"signing cost per GCS message (best of {args.rounds} rounds, {args.n} messages; "
+    print(f"signing cost per GCS message (best chunk of {CHUNK} over {args.rounds} passes of {args.n}; "
           f"SHA-256 of key + frame, as the spec defines)")
     print(f"  receive  decode, unsigned, no key      {best_rx['off']:7.2f} us")
     print(f"           decode + verify, signed       {best_rx['on']:7.2f} us   x{best_rx['on'] / best_rx['off']:.2f}"
@@ -193,9 +197,9 @@ def main(argv: list[str] | None = None) -> int:
                           signing=sg.LinkSigning(None, crc_extras=sg.crc_extras()))
         frame = link.encode(second[0])
         best = {"old": [1e9] * 3, "new": [1e9] * 3}
-        for _ in range(args.rounds):
+        for _ in range(args.rounds * max(1, args.n // CHUNK)):
             for name, e in (("old", old), ("new", new)):
-                best[name] = [min(a, b) for a, b in zip(best[name], time_off_path(e, plain[1], frame, args.n))]
+                best[name] = [min(a, b) for a, b in zip(best[name], time_off_path(e, plain[1], frame, CHUNK))]
             while True:                       # keep the sink from filling up
                 try:
                     sink.recv(65536)

@@ -45,6 +45,7 @@ ACCEPT_UNSIGNED = frozenset({MSG_ID_RADIO_STATUS})
 
 _TS = struct.Struct("<Q")
 _U16 = struct.Struct("<H")
+_BYTE = tuple(bytes((i,)) for i in range(256))
 _HEX_KEY = re.compile(r"[0-9a-fA-F]{64}")
 
 #: Why a frame was refused (the keys of `LinkSigning.refused`).
@@ -84,13 +85,10 @@ def signature(key: bytes, signed_part: bytes | bytearray) -> bytes:
 def sign_frame(frame: bytes, key: bytes, link_id: int, timestamp: int, crc_extra: int) -> bytes:
     """An unsigned MAVLink 2 frame, signed: SIGNED flag set, CRC redone (the flag is in the CRC), the
     link id, timestamp and signature appended."""
-    buf = bytearray(frame)
-    buf[2] |= SIGNED
-    buf[-2:] = _U16.pack(_crc(bytes((crc_extra,)), _crc(bytes(buf[1:-2]))))
-    buf.append(link_id & 0xFF)
-    buf += _TS.pack(timestamp & MAX_TIMESTAMP)[:6]
-    buf += signature(key, buf)
-    return bytes(buf)
+    head = b"%c%c%c" % (frame[0], frame[1], frame[2] | SIGNED) + frame[3:-2]
+    body = (head + _U16.pack(_crc(_BYTE[crc_extra & 0xFF], _crc(head[1:]))) + _BYTE[link_id & 0xFF]
+            + _TS.pack(timestamp & MAX_TIMESTAMP)[:6])
+    return body + hashlib.sha256(key + body).digest()[:6]
 
 
 def frame_timestamp(raw: bytes) -> int:
