@@ -165,11 +165,11 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     ap_argv += {"udp": ["--plant-port", str(ports.plant)], "tcp": ["--plant-port", str(ports.tcp)]}.get(
         o.transport, ["--zenoh-endpoint", f"tcp/127.0.0.1:{ports.zenoh}"])
     ap_argv += [] if o.lockstep else ["--no-lockstep"]
-    key = None
+    signing_key = None
     if o.signing_key:
         from quav_wire.keyfile import KeyFileError, read_key_file
         try:
-            key = read_key_file(o.signing_key)       # a bad file is said before anything starts
+            signing_key = read_key_file(o.signing_key)   # a bad file is said before anything starts
         except KeyFileError as exc:
             raise ValueError(str(exc)) from None
         ap_argv += ["--signing-key", str(o.signing_key)]
@@ -203,7 +203,7 @@ def fly(o: SitlOptions) -> tuple[int, dict]:
     try:
         # a watcher: no GCS HEARTBEAT of its own (the link-loss failsafe must not count on it)
         with VehicleConnection(("127.0.0.1", ports.gcs_listen), target_system=o.instance + 1,
-                               heartbeat_period_s=None, signing_key=key) as v:
+                               heartbeat_period_s=None, signing_key=signing_key) as v:
             v.check = lambda: next((f"the {p.name} exited early with status {p.proc.returncode} "
                                     f"(see {p.log_path})" for p in (plant, ap) if not p.alive()), None)
             if not v.wait_heartbeat(30.0):

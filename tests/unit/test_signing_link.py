@@ -229,3 +229,42 @@ def test_key_file_hex_or_passphrase_and_clear_errors(tmp_path):
         assert str(bad) in str(exc.value)
     s = open_signing(str(hexfile), UNIX_NOW)
     assert s.key == KEY and s.epoch == sg.timestamp_of_unix(UNIX_NOW) and KEY.hex() not in repr(s)
+
+
+def test_quav_sitl_run_passes_the_key_file_to_the_autopilot_and_signs_itself(tmp_path, monkeypatch):
+    """`quav-sitl run --signing-key FILE`: the autopilot gets the file, the run's own ground station the
+    key (checked without a flight: the processes and the connection are stand-ins)."""
+    from gcs_tools import sitl
+
+    started: list = []
+    connections: list = []
+
+    class Started(Exception):
+        pass
+
+    class FakeProcess:
+        def __init__(self, name, argv, log_path):
+            started.append((name, argv))
+
+        def stop(self, grace_s=10.0):
+            return 0
+
+    def fake_connection(*args, **kw):
+        connections.append(kw)
+        raise Started
+
+    monkeypatch.setattr(sitl, "Process", FakeProcess)
+    monkeypatch.setattr(sitl, "VehicleConnection", fake_connection)
+    keyfile = tmp_path / "k"
+    keyfile.write_text(KEY.hex())
+    options = dict(scenario="S1", out=str(tmp_path / "run"), free_ports=True, quiet=True,
+                   controller_set={"estimator.feedback": True})
+    with pytest.raises(Started):
+        sitl.fly(sitl.SitlOptions(signing_key=str(keyfile), **options))
+    argv = dict(started)["autopilot"]
+    assert argv[argv.index("--signing-key") + 1] == str(keyfile)
+    assert connections[0]["signing_key"] == KEY
+    started.clear()
+    with pytest.raises(ValueError, match="missing"):            # a bad file: said before anything starts
+        sitl.fly(sitl.SitlOptions(signing_key=str(tmp_path / "missing"), **options))
+    assert started == []
