@@ -40,7 +40,9 @@ MAX_STREAMS = 256              # replay state kept for at most this many streams
 MSG_ID_RADIO_STATUS = 109
 #: Accepted unsigned once a key is set: ArduPilot's list (libraries/GCS_MAVLink/GCS_Signing.cpp,
 #: accept_list: RADIO_STATUS and RADIO; RADIO, id 166, is not in the common dialect this vehicle speaks).
-#: A radio modem injects RADIO_STATUS and cannot sign.
+#: A radio modem injects RADIO_STATUS and cannot sign. PX4 (src/modules/mavlink/mavlink_sign_control.cpp)
+#: lets RADIO_STATUS, ADSB_VEHICLE and COLLISION through in older releases, HEARTBEAT and RADIO_STATUS in
+#: newer ones: an unsigned HEARTBEAT would make a telemetry peer here, so we keep to ArduPilot's list.
 ACCEPT_UNSIGNED = frozenset({MSG_ID_RADIO_STATUS})
 
 _TS = struct.Struct("<Q")
