@@ -135,7 +135,7 @@ class LinkSigning:
         if key != self.key:
             self.streams.clear()
         self.key = key
-        self.timestamp = max(self.timestamp, int(timestamp))
+        self.timestamp = max(self.timestamp, min(int(timestamp), MAX_TIMESTAMP))
         self.keys_set += 1
         return key is not None
 

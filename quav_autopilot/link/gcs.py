@@ -309,14 +309,13 @@ class GcsLink:
         """A key from a GCS (see the module docstring for who may give one); answered by one STATUSTEXT."""
         sig = self.signing
         if not self.authority.may_command(src[0]):
-            why = f"signing setup refused: system {src[0]} is not an allowed GCS"
-        elif sig.key is not None and not msg.get_signed():
-            why = "signing setup refused: a key is set, send it signed with that key"
-        else:
-            why = None
-        if why is not None:
             self.signing_setup["refused"] += 1
-            return self.say(why, MAV_SEVERITY_WARNING)
+            first = self.authority.count("SETUP_SIGNING", src[0])      # said once per system id
+            return self.say(f"signing setup refused: system {src[0]} is not an allowed GCS",
+                            MAV_SEVERITY_WARNING) if first else []
+        if sig.key is not None and not msg.get_signed():
+            self.signing_setup["refused"] += 1
+            return self.say("signing setup refused: a key is set, send it signed with that key", MAV_SEVERITY_WARNING)
         try:
             on = sig.set_key(bytes(msg.secret_key), int(msg.initial_timestamp))
         except ValueError:

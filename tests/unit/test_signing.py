@@ -132,6 +132,8 @@ def test_zero_key_with_timestamp_zero_is_off_and_a_new_key_forgets_the_streams()
     assert s.set_key(bytes(32), 5) is True          # zero key with a timestamp: a (weak) key, as the spec says
     with pytest.raises(sg.SigningKeyError):
         s.set_key(b"short")
+    s.set_key(KEY, 2**64 - 1)                       # a SETUP_SIGNING's uint64: kept to the 48 bits
+    assert s.timestamp == sg.MAX_TIMESTAMP
     assert KEY.hex() not in repr(s) and str(KEY) not in repr(s)
     assert KEY.hex() not in str(s.stats) and str(list(KEY)) not in str(s.stats)
 

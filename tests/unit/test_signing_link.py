@@ -200,9 +200,13 @@ def test_setup_signing_refused_from_a_system_not_allowed_and_when_setup_is_off()
     try:
         net.link.authority.slots = lambda: [42, 0, 0, 0]
         g = net.gcs("gcs", None, sysid=7)
-        net.tell("gcs", g, g.setup_signing_encode(1, 1, list(KEY), 1))
+        for _ in range(3):
+            net.tell("gcs", g, g.setup_signing_encode(1, 1, list(KEY), 1))
         net.run(0.1)
-        assert net.signing.key is None and net.link.signing_setup["refused"] == 1
+        assert net.signing.key is None and net.link.signing_setup["refused"] == 3
+        assert net.link.authority.refused == {"SETUP_SIGNING": 3}
+        texts = [m.text for m in net.heard("gcs") if m.get_type() == "STATUSTEXT"]
+        assert len([t for t in texts if "signing setup refused" in t]) == 1     # said once, not per message
     finally:
         net.close()
     net = Net(None, setup=False)                     # quav-autopilot --no-signing-setup
