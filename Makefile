@@ -21,8 +21,12 @@ sitl: $(BIN)/.installed
 offline: $(BIN)/.installed
 	for s in S1 S2 S3 S4 S5; do $(BIN)/quav-sitl offline --scenario $$s --profile paper || exit 1; done
 
+# Two passes: everything in simulated time on two workers (lockstep is deterministic whatever the load),
+# then, alone, the few tests that fly at wall-clock speed or bind fixed ports (marked `serial`).
+JOBS ?= 2
 test: $(BIN)/.interop
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(JOBS) --dist worksteal -m "not serial"
+	$(BIN)/python -m pytest -q -m serial
 
 bench: $(BIN)/.installed
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

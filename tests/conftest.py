@@ -23,3 +23,9 @@ def offline_reference():
                                        mission=None if mission is None else load_mission(mission)))
         return cache[key]
     return get
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "serial: runs after the parallel part, alone (it flies at wall-clock speed, where another "
+        "test's load would change what it measures, or it binds fixed shared ports)")

@@ -12,7 +12,7 @@ import pytest
 
 from gcs_tools.sitl import SitlOptions, _ports, fly
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.serial]
 
 
 def test_two_instances_fly_at_once_without_interfering(tmp_path):

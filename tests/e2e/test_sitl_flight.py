@@ -141,6 +141,7 @@ def _pause(pid: int, seconds: float) -> None:
         os.kill(pid, signal.SIGCONT)
 
 
+@pytest.mark.serial
 def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path):
     """No lockstep: both processes on their own clocks at wall-clock speed, as two machines would, with
     the default gain profile (the paper's gains tolerate about one period of latency; see profiles/).

@@ -326,6 +326,7 @@ def test_tcp_transport(tmp_path):
     assert last is not None and last[0] == 100 and stats["steps"] == 100 and not ap.violations
 
 
+@pytest.mark.serial
 def test_free_running_measures_jitter(tmp_path):
     port = free_port("udp")
     out = tmp_path / "plant.mcap"

@@ -29,6 +29,8 @@ from quav_sitl_plant.runner import PAPER_START
 from quav_sitl_plant.scenario import load_scenario
 from quav_sitl_plant.vehicle import load_vehicle
 
+pytestmark = pytest.mark.serial   # in-process, at wall-clock speed
+
 INERTIA = "as-simulated"
 LATENCY_US = 150          # plant -> autopilot delivery
 STEP_US = 1000
