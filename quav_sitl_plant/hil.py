@@ -102,6 +102,7 @@ MAV_FRAME_BODY_FRD = 12
 MAV_ESTIMATOR_TYPE_MOCAP = 6
 _ONE_G = 9.80665
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+_NAN3 = (float("nan"),) * 3
 _F32_MAX = 3.4e38
 _INT16_MAX = 32767
 _MAV_BATTERY_FAULT_DEEP_DISCHARGE = 1
@@ -211,7 +212,14 @@ class HilLink:
         odo = self._odo_channel
         # odometry faults other than off act on the position it reports (bias, drift, noise, stuck, delay,
         # garbage); the ground truth (HIL_STATE_QUATERNION) is not touched
-        odo_p = odo.apply(t_us * 1e-6, (x[0], x[1], x[2])) if odo is not None and sensors.odometry_on else None
+        odo_p = None
+        if odo is not None:
+            t = t_us * 1e-6
+            true_p = (x[0], x[1], x[2])
+            odo_p = odo.apply(t, true_p) if sensors.odometry_on else None
+            if sensors.fault_samples is not None:
+                sensors.fault_samples.append((t, "odometry", true_p, _NAN3 if odo_p is None else odo_p,
+                                              odo_p is not None, -1, -1))
         try:
             out = self._encode(t_us, x, sf, hs, gps, gt, odo_p)
         except (struct.error, OverflowError, ValueError):

@@ -51,7 +51,8 @@ float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_
 BATTERY_STATUS sent (plus the step after any release/touchdown/lift-off: touchdown and lift-off are
 stamped with the first state that shows them, release with the step it took effect at), /plant/events (release, touchdown, lift-off from TruthRecorder; link_up, armed,
 disarmed, auto, bad_controls, timeout, stop and fault_command (a MAV_CMD_INJECT_FAILURE from the
-autopilot, as answered, at the plant time it arrived) from here), metadata ``plant`` (scenario, vehicle,
+autopilot, as answered, at the plant time it arrived) from here), /plant/faults and, only while a sensor
+fault acts, /plant/sensor_faults (truth_log.py), metadata ``plant`` (scenario, vehicle,
 seed, transport, lockstep, speed, command line, ...), ``sensors`` (the effective sensor config)
 and at the end ``plant.stats``. In lockstep the log holds nothing wall-clock dependent
 (``record_wall_time`` off) so identical runs give identical logs; wall-clock figures go to the
@@ -220,6 +221,8 @@ class Runner:
                 self.log.metadata("sensors", cfg.sensors.as_dict())
                 self.rec = TruthRecorder(self.log)
             self._truth_add = None if self.rec is None else self.rec.positions.add
+            if self.rec is not None:        # faulted sensor samples go to the log (/plant/sensor_faults)
+                self.sensors.fault_samples = []
             self.fault_server = None
             self._setup_faults()
         except BaseException:
@@ -280,6 +283,10 @@ class Runner:
         hil = self.hil
         if self.fault_server is not None:
             self.fault_server.poll(self.plant.t)
+        samples = hil.sensors.fault_samples
+        if samples:                         # a sensor fault acts: its unit's samples, clean and as sent
+            self.rec.sensor_faults(samples)
+            samples.clear()
         if hil.command_events:              # MAV_CMD_INJECT_FAILURE over the HIL link, as answered
             events, hil.command_events = hil.command_events, []
             for e in events:

@@ -69,6 +69,8 @@ ISA_LAPSE = 0.0065                  # K/m
 _ISA_K = 2.25577e-5                 # L / T0 [1/m]
 _ISA_N = 5.25588                    # g M / (R L)
 _ISA_INV_N = 1.0 / _ISA_N
+_NAN = float("nan")
+_UINT16_MAX = 65535                 # HIL_GPS eph / epv: unknown
 
 #: HIL_SENSOR.fields_updated groups (all bits of a group, as PX4 requires)
 ACCEL_BITS = 0x007
@@ -296,6 +298,9 @@ class SensorSuite:
         # live faults (quav_sitl_plant.faults): unit -> SensorChannel, set by the plant's runner
         self.channels: dict = {}
         self._reported: dict = {}
+        # while a channel acts: (t, unit, as without the fault, as sent, new sample?, fix, satellites)
+        # per sample of a faulted unit, for the plant's log (None: not noted; the runner sets a list and drains it)
+        self.fault_samples: list | None = None
         self._odometry_fault_off = False    # a live sensor_off on "odometry" (set_odometry_off)
         for unit, mode in (("accel", imu["accel_fault"]), ("gyro", imu["gyro_fault"]),
                            ("mag", mag["fault"]), ("baro", baro["fault"]), ("gps", gps["fault"]),
@@ -378,16 +383,20 @@ class SensorSuite:
 
     def _faulted(self, t: float, a, w, m, p, palt, temp, bits) -> tuple:
         """HIL_SENSOR values through the live faults' channels: a unit that is off this sample has its
-        fields_updated bits cleared (its values are the last it reported)."""
+        fields_updated bits cleared (its values are the last it reported). Each faulted unit's sample is
+        noted in fault_samples, as it would have been and as sent."""
         ch = self.channels
         rep = self._reported
         get = ch.get
+        notes = self.fault_samples
         c = get("accel")
         if c is not None and bits & ACCEL_BITS:
             v = c.apply(t, a)
             if v is None:
                 bits &= ~ACCEL_BITS
                 v = rep.get("accel", a)
+            if notes is not None:
+                notes.append((t, "accel", a, v, bool(bits & ACCEL_BITS), -1, -1))
             a = v
         c = get("gyro")
         if c is not None and bits & GYRO_BITS:
@@ -395,6 +404,8 @@ class SensorSuite:
             if v is None:
                 bits &= ~GYRO_BITS
                 v = rep.get("gyro", w)
+            if notes is not None:
+                notes.append((t, "gyro", w, v, bool(bits & GYRO_BITS), -1, -1))
             w = v
         c = get("mag")
         if c is not None and bits & MAG_BITS:
@@ -402,9 +413,12 @@ class SensorSuite:
             if v is None:
                 bits &= ~MAG_BITS
                 v = rep.get("mag", m)
+            if notes is not None:
+                notes.append((t, "mag", m, v, bool(bits & MAG_BITS), -1, -1))
             m = v
         c = get("baro")
         if c is not None and bits & BARO_BITS:
+            p0, palt0 = p, palt
             v = c.apply(t, (p,))
             if v is None:
                 bits &= ~BARO_BITS
@@ -412,6 +426,8 @@ class SensorSuite:
             else:
                 p = v[0]
                 palt = isa_altitude_m(p) if p == p and p > 0.0 else p
+            if notes is not None:
+                notes.append((t, "baro", (p0, palt0, temp), (p, palt, temp), bool(bits & BARO_BITS), -1, -1))
         rep["accel"], rep["gyro"], rep["mag"], rep["baro"] = a, w, m, (p, palt)
         return (a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], p, 0.0, palt, temp, bits)
 
@@ -475,16 +491,22 @@ class SensorSuite:
         eph, epv, sats, fix = self._gps_const
         c = self.channels.get("gps")
         if c is not None:
-            v = c.apply(t_us * 1e-6, (n, e, d))
+            t = t_us * 1e-6
+            v = c.apply(t, (n, e, d))
             if v is None:
+                if self.fault_samples is not None:
+                    self.fault_samples.append((t, "gps", (n, e, d), (_NAN, _NAN, _NAN), False, -1, -1))
                 return None
+            true_ned = (n, e, d)
             n, e, d = (x if x == x else 0.0 for x in v)     # NaN garbage: lat/lon are integers
             jn, je, jd = c.jump
             n, e, d = n + jn, e + je, d + jd
             if c.degrade is not None:
                 fix, sats = min(fix, c.degrade[0]), min(sats, c.degrade[1])
-            if c.fix_lost:
-                fix, sats = 0, 0
+            if c.fix_lost:                  # no fix: the position it still carries is flagged unknown
+                fix, sats, eph, epv = 0, 0, _UINT16_MAX, _UINT16_MAX
+            if self.fault_samples is not None:
+                self.fault_samples.append((t, "gps", true_ned, (n, e, d), True, fix, sats))
         vel = math.hypot(vn, ve)
         vel_cm = _clamp_int(vel * 100.0, 0, 65534)
         if vel_cm == 0:

@@ -8,12 +8,19 @@
                   faults' wrenches and drag, rotors [rad/s], and what faulted rotors withhold (thrust [N],
                   torque [N m] body), and the rotor speeds the autopilot commanded for the step just taken
                   (`commanded`): the disturbance the wrench estimator sees is f_ext, tau_ext plus the rotors'
-                  wrench at `commanded` minus the delivered one (thrust, torque)
+                  wrench at `commanded` minus the delivered one (thrust, torque); the mass [kg] (a payload's
+                  included)
   /plant/battery  the pack at each BATTERY_STATUS it sends (battery.report_hz): terminal voltage [V],
                   load current [A], remaining (what it reports, 0..1), charge (by charge counted), used
                   [mAh], energy [J], live cells
   /plant/events   release, wrench on, touchdown, lift-off (free-form)
-  /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect
+  /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect (a link
+                  fault's end says how many frames it touched: `frames`)
+  /plant/sensor_faults  only while a sensor fault acts, every sample of each faulted unit: what it would
+                  have reported without the fault (`clean`, its configured noise included) and what the plant
+                  sent (`sent`: accel m/s^2, gyro rad/s, mag G, baro (hPa, pressure altitude m, deg C), gps
+                  and odometry NED m; NaN when nothing went out), `fresh` (a new sample: its fields_updated
+                  bits, a HIL_GPS or ODOMETRY sent), and GPS's fix_type and satellites (-1 for the others)
 """
 from __future__ import annotations
 
@@ -21,8 +28,10 @@ from quav_telemetry import LogWriter
 
 TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
-          "deficit_thrust": "float", "deficit_torque": 3, "commanded": 4}
+          "deficit_thrust": "float", "deficit_torque": 3, "commanded": 4, "mass": "float"}
 TRUTH_POSITION = {"t": "float", "p": 3}
+SENSOR_FAULTS = {"t": "float", "unit": "str", "clean": 3, "sent": 3, "fresh": "bool", "fix_type": "int",
+                 "satellites": "int"}
 BATTERY = {"t": "float", "voltage_v": "float", "current_a": "float", "remaining": "float", "charge": "float",
            "used_mah": "float", "energy_j": "float", "live_cells": "int"}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
@@ -44,6 +53,7 @@ class TruthRecorder:
         log.frame_transform(0.0)
         self._ground = None
         self._held = None
+        self._sensor_faults = None
 
     def record(self, plant, commanded=None) -> None:
         """One sample; commanded: the rotor speeds [rad/s] the autopilot asked for over the step just
@@ -53,7 +63,7 @@ class TruthRecorder:
         dth, dtau = plant.rotor_deficit if plant.rotor_faults_active else _NO_DEFICIT
         self.wrench.write(t, (t, plant.thrust, plant.rotor_torque, plant.external_force_world,
                               plant.external_torque_body, plant.rotor_speeds, plant.on_ground, dth, dtau,
-                              plant.rotor_speeds if commanded is None else commanded))
+                              plant.rotor_speeds if commanded is None else commanded, plant.mass))
         self.pose.write(t, plant.position, plant.quaternion)
         if plant.on_ground != self._ground:
             if self._ground is not None:
@@ -65,6 +75,16 @@ class TruthRecorder:
                 released = plant.release_time
                 self.event(t if released is None else released, "release")
             self._held = plant.held
+
+    def sensor_faults(self, samples) -> None:
+        """The faulted units' samples of one step (SensorSuite.fault_samples); the channel is declared
+        on the first, so a run without sensor faults has none."""
+        ch = self._sensor_faults
+        if ch is None:
+            ch = self._sensor_faults = self.log.channel(
+                "/plant/sensor_faults", SENSOR_FAULTS, description="faulted sensor samples, clean and as sent")
+        for row in samples:
+            ch.write(row[0], row)
 
     def battery(self, t: float, pack) -> None:
         self.pack.write(t, (t, pack.voltage_v, pack.current_a, pack.remaining, pack.charge, pack.used_mah,

@@ -26,9 +26,10 @@ sensors (target ``accel``, ``gyro``, ``mag``, ``baro``, ``gps``, ``odometry``)
     sensor_bias       bias [3]: a step of bias (baro: the first entry, in hPa)
     sensor_drift      rate [3] per second: a bias growing from the onset
     sensor_garbage    values "nan" or "random" (uniform in +-scale)
-    sensor_delay      samples >= 1: the unit reports what it measured that many samples ago
+    sensor_delay      samples >= 1: the unit reports what it measured that many samples ago (nothing is
+                      kept while no fault acts: the first samples after the onset repeat the onset's)
 GPS only (target ``gps``)
-    gps_fix_loss      no fix (fix_type 0, position flagged invalid)
+    gps_fix_loss      no fix (fix_type 0, no satellites, eph and epv unknown: UINT16_MAX)
     gps_jump          offset_ned [m]: the reported position jumps
     gps_degrade       fix_type 0..6 and satellites, as reported
 battery (target ``battery``; the pack of quav_sitl_plant/battery.py)

@@ -112,7 +112,7 @@ class LinkChannel:
     """The faults of one direction of the HIL link. `push(frame)` takes the frame the sender would send
     now and returns the frames that go out now (none, it, a duplicate, or an earlier one): drop with p,
     delay by N frames (the queue fills first: nothing goes out for the first N), duplicate with p, and swap
-    with the next frame with p."""
+    with the next frame with p. `frames` counts, per fault, the frames it acted on."""
 
     def __init__(self, direction: str):
         self.direction = direction
@@ -120,6 +120,7 @@ class LinkChannel:
         self._queue: deque = deque()
         self._held = None
         self.dropped = self.duplicated = self.reordered = 0
+        self.frames: dict[str, int] = {}        # fault id -> frames it dropped, delayed, duplicated or swapped
 
     def add(self, fault: Fault, rng: random.Random) -> None:
         self.faults.append((fault, rng))
@@ -146,16 +147,20 @@ class LinkChannel:
 
     def push(self, frame) -> list:
         delay = 0
+        delayer = None
+        touched = self.frames
         for f, rng in self.faults:
             k = f.kind
             if k == "link_drop" and rng.random() < f.params["p"]:
                 self.dropped += 1
+                touched[f.id] = touched.get(f.id, 0) + 1
                 return []
-            if k == "link_delay":
-                delay = max(delay, f.params["samples"])
+            if k == "link_delay" and f.params["samples"] > delay:
+                delay, delayer = f.params["samples"], f.id
         out = [frame]
         if delay:
             self._queue.append(frame)
+            touched[delayer] = touched.get(delayer, 0) + 1
             out = []
             while len(self._queue) > delay:
                 out.append(self._queue.popleft())
@@ -163,11 +168,13 @@ class LinkChannel:
             k = f.kind
             if k == "link_duplicate" and out and rng.random() < f.params["p"]:
                 self.duplicated += 1
+                touched[f.id] = touched.get(f.id, 0) + 1
                 out = out + [out[-1]]
             elif k == "link_reorder":
                 if self._held is not None:
                     out, self._held = out[:1] + [self._held] + out[1:], None
                 elif out and rng.random() < f.params["p"]:
                     self.reordered += 1
+                    touched[f.id] = touched.get(f.id, 0) + 1
                     self._held, out = out[0], out[1:]
         return out

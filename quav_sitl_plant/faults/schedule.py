@@ -142,8 +142,13 @@ class FaultSchedule:
         return changed
 
     def _deactivate(self, a: _Active, t: float, why: str) -> None:
-        del self.active[a.fault.id]
-        self._event(t, why, a.fault)
+        f = a.fault
+        del self.active[f.id]
+        if f.group == "link":               # what it did, for the log: the frames it acted on
+            ch = self.links.get(f.target)
+            self._event(t, why, f, frames=0 if ch is None else ch.frames.pop(f.id, 0))
+        else:
+            self._event(t, why, f)
 
     def _rng(self, f: Fault) -> random.Random:
         return random.Random(hash_seed(self.seed, f.id))
@@ -206,8 +211,8 @@ class FaultSchedule:
 
     # ------------------------------------------------------------------ events
 
-    def _event(self, t: float, what: str, f: Fault) -> None:
-        self._events.append({"t": t, "event": what, **f.as_dict()})
+    def _event(self, t: float, what: str, f: Fault, **extra) -> None:
+        self._events.append({"t": t, "event": what, **f.as_dict(), **extra})
 
     def drain_events(self) -> list[dict]:
         out, self._events = self._events, []

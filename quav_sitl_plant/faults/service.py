@@ -7,8 +7,8 @@ catalogue and the schedule and answers it. Requests (UTF-8 JSON objects, at most
     {"op": "clear", "id": "rotor_loss.rotor1.1"}      {"op": "clear_all"}
     {"op": "list"}                                     {"op": "kinds"}
 
-Answers: {"ok": true, ...} (inject: the fault as scheduled, with its id and the plant time it arrived;
-clear: the fault cleared; list: pending and active faults; kinds: the catalogue), or {"ok": false,
+Answers: {"ok": true, ...} (inject: the fault as scheduled, with its id and the plant time it arrived,
+``arrived_s``; clear and clear_all: what was cleared, and arrived_s; list: pending and active faults; kinds: the catalogue), or {"ok": false,
 "error": "..."} naming what is wrong; a refused request changes nothing. A live fault's onset_s counts
 from its arrival: 0 acts from the next step.
 
@@ -71,9 +71,9 @@ class FaultService:
             fid = req.get("id")
             if not isinstance(fid, str):
                 return {"ok": False, "error": "clear needs the fault's 'id' (a string)"}
-            return {"ok": True, "fault": sch.clear(fid, t_now).as_dict()}
+            return {"ok": True, "fault": sch.clear(fid, t_now).as_dict(), "arrived_s": t_now}
         if op == "clear_all":
-            return {"ok": True, "cleared": [f.id for f in sch.clear_all(t_now)]}
+            return {"ok": True, "cleared": [f.id for f in sch.clear_all(t_now)], "arrived_s": t_now}
         if op == "list":
             return {"ok": True, "faults": sch.describe()}
         return {"ok": True, "kinds": {k.name: {"group": k.group, "targets": list(k.targets),
@@ -145,11 +145,40 @@ def request(endpoint: str, sysid: int, req: dict, timeout_s: float = 5.0, prefix
     from quav_wire.transport import zenoh_config
     key, _ = keys(prefix, sysid)
     with zenoh.open(zenoh_config(endpoint, listen=False)) as session:
-        for reply in session.get(key, payload=json.dumps(req).encode(), timeout=timeout_s):
-            if reply.ok is not None:
-                return json.loads(reply.ok.payload.to_bytes())
-            return {"ok": False, "error": f"zenoh error reply: {reply.err.payload.to_string()}"}
+        return _answer(session.get(key, payload=json.dumps(req).encode(), timeout=timeout_s), key, timeout_s)
+
+
+class FaultClient:
+    """A client that keeps its Zenoh session: `batch(requests)` sends them all before it reads any answer,
+    so requests that arrive together are answered in the same plant step (in order); one answer each."""
+
+    def __init__(self, endpoint: str, sysid: int, prefix: str = "quav"):
+        import zenoh
+
+        from quav_wire.transport import zenoh_config
+        self.key, _ = keys(prefix, sysid)
+        self._session = zenoh.open(zenoh_config(endpoint, listen=False))
+
+    def batch(self, requests: list[dict], timeout_s: float = 5.0) -> list[dict]:
+        pending = [self._session.get(self.key, payload=json.dumps(r).encode(), timeout=timeout_s) for r in requests]
+        return [_answer(replies, self.key, timeout_s) for replies in pending]
+
+    def close(self) -> None:
+        self._session.close()
+
+    def __enter__(self) -> "FaultClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _answer(replies, key: str, timeout_s: float) -> dict:
+    for reply in replies:
+        if reply.ok is not None:
+            return json.loads(reply.ok.payload.to_bytes())
+        return {"ok": False, "error": f"zenoh error reply: {reply.err.payload.to_string()}"}
     return {"ok": False, "error": f"no answer from {key} within {timeout_s:g} s"}
 
 
-__all__ = ["FaultService", "ZenohFaultServer", "request", "keys", "MAX_REQUEST"]
+__all__ = ["FaultService", "ZenohFaultServer", "FaultClient", "request", "keys", "MAX_REQUEST"]

@@ -217,7 +217,7 @@ def test_gps_faults_are_fields_the_gps_reads():
 def test_link_channel_drop_delay_duplicate_reorder_and_release_on_clear():
     def ch(kind, **p):
         c = LinkChannel("actuator")
-        c.add(fault(kind, "actuator", params=p), random.Random(0))
+        c.add(fault(kind, "actuator", params=p, id=f"{kind}.actuator"), random.Random(0))
         return c
     assert [ch("link_drop", p=1.0).push(k) for k in range(3)] == [[], [], []]
     assert [ch("link_drop", p=0.0).push(k) for k in range(3)] == [[0], [1], [2]]
@@ -229,6 +229,22 @@ def test_link_channel_drop_delay_duplicate_reorder_and_release_on_clear():
     assert [r.push(k) for k in range(4)] == [[], [1, 0], [], [3, 2]]
     r.push(4)
     assert r.remove_all() == [4]
+    # per fault, the frames it acted on: every frame through a delay, the dropped, duplicated, swapped ones
+    assert d.frames == {"link_delay.actuator": 5} and r.frames == {"link_reorder.actuator": 3}
+    drop = ch("link_drop", p=0.5)
+    sent = sum(len(drop.push(k)) for k in range(1000))
+    assert drop.frames == {"link_drop.actuator": 1000 - sent} and 400 < sent < 600
+
+
+def test_a_link_faults_end_event_says_how_many_frames_it_acted_on():
+    s = FaultSchedule([fault("link_drop", "actuator", params={"p": 1.0}, duration_s=0.003),
+                       fault("sensor_noise", "gyro", params={"sigma": 1.0}, duration_s=0.003)], dt=0.001)
+    for k in range(5):
+        s.advance(k * 0.001, 0.0)
+        if "actuator" in s.links:
+            s.links["actuator"].push(k)
+    ends = {e["kind"]: e for e in s.drain_events() if e["event"] == "expired"}
+    assert ends["link_drop"]["frames"] == 3 and "frames" not in ends["sensor_noise"]
 
 
 def test_sensor_and_link_channels_follow_the_schedule_and_keep_their_state():

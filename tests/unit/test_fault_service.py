@@ -75,3 +75,13 @@ def test_over_zenoh_a_request_is_answered_and_takes_effect_at_the_next_poll():
     assert not answers[1]["ok"] and "radar" in answers[1]["error"]
     assert not answers[2]["ok"] and "no answer" in answers[2]["error"]
     assert [f.kind for f, _ in schedule.pending] == ["sensor_off"]
+
+
+def test_a_clear_says_when_it_arrived_as_an_inject_does():
+    from quav_sitl_plant.faults import FaultSchedule
+    from quav_sitl_plant.faults.service import FaultService
+    svc = FaultService(FaultSchedule())
+    a = svc.handle(b'{"op": "inject", "fault": {"kind": "sensor_off", "target": "gyro"}}', 1.0)
+    c = svc.handle(json.dumps({"op": "clear", "id": a["fault"]["id"]}).encode(), 1.25)
+    assert c["ok"] and c["arrived_s"] == 1.25
+    assert svc.handle(b'{"op": "clear_all"}', 2.0) == {"ok": True, "cleared": [], "arrived_s": 2.0}

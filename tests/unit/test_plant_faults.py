@@ -211,3 +211,26 @@ def test_the_winds_step_is_its_dryden_axes_driven_by_rng_gauss():
         u, v, w = (ax.step(rng) for ax in ref.axes)
         g = (ref.cu * u - ref.su * v, ref.su * u + ref.cu * v, w)
         assert fast.step() == (5.0 + g[0], 1.0 + g[1], 0.0 + g[2])
+
+
+def test_a_gps_fix_loss_flags_the_position_it_still_carries_unknown():
+    """HIL_GPS eph / epv UINT16_MAX (unknown) with fix_type 0, as the catalogue says ("flagged invalid"):
+    the plant used to send them at their healthy 100 cm."""
+    clean = _sensors().gps(0, X)
+    lost = _sensors({"kind": "gps_fix_loss"}).gps(0, X)
+    assert (lost[0], lost[4], lost[5], lost[-1]) == (0, 65535, 65535, 0) and clean[4:6] == (100, 100)
+    assert lost[1:4] == clean[1:4]
+
+
+def test_faulted_sensor_samples_are_noted_clean_and_as_sent_only_when_asked():
+    s = _sensors({"kind": "sensor_bias", "target": "accel", "params": {"bias": [0.5, 0, 0]}},
+                 {"kind": "sensor_off", "target": "gyro"}, {"kind": "gps_degrade", "params": {"fix_type": 2}})
+    s.hil_sensor(0, X, SF)
+    assert s.fault_samples is None                       # not asked: nothing kept
+    s.fault_samples = []
+    s.hil_sensor(1000, X, SF)
+    s.gps(100000, X)
+    (t, unit, clean, sent, fresh, *_), gyro, gps = s.fault_samples
+    assert (t, unit, fresh) == (0.001, "accel", True) and sent[0] == pytest.approx(clean[0] + 0.5)
+    assert gyro[1] == "gyro" and gyro[4] is False
+    assert gps[1] == "gps" and gps[4] is True and gps[5:] == (2, 10) and gps[2] == gps[3]
