@@ -492,13 +492,14 @@ class SensorSuite:
         c = self.channels.get("gps")
         if c is not None:
             t = t_us * 1e-6
-            v = c.apply(t, (n, e, d))
+            # the whole fix goes through the faults: a stuck or delayed GPS repeats its velocity too
+            v = c.apply(t, (n, e, d, vn, ve, vd))
             if v is None:
                 if self.fault_samples is not None:
                     self.fault_samples.append((t, "gps", (n, e, d), (_NAN, _NAN, _NAN), False, -1, -1))
                 return None
             true_ned = (n, e, d)
-            n, e, d = (x if x == x else 0.0 for x in v)     # NaN garbage: lat/lon are integers
+            n, e, d, vn, ve, vd = (x if x == x else 0.0 for x in v)     # NaN garbage: lat/lon are integers
             jn, je, jd = c.jump
             n, e, d = n + jn, e + je, d + jd
             if c.degrade is not None:

@@ -20,7 +20,8 @@ external wrench (target ``body``)
     wind              mean_ned [m/s], gust_sigma [m/s] (Dryden, MIL-F-8785C), altitude_m: acts through
                       the vehicle file's drag model on the airspeed (see wind.py)
     payload           mass_kg (> 0 picks up, < 0 drops), com_body [m]: where the added mass sits
-sensors (target ``accel``, ``gyro``, ``mag``, ``baro``, ``gps``, ``odometry``)
+sensors (target ``accel``, ``gyro``, ``mag``, ``baro``, ``gps``, ``odometry``; a GPS fix is its position
+and velocity: bias and drift act on the position, the others on both; odometry: on its position)
     sensor_off, sensor_stuck
     sensor_noise      sigma: extra white noise, in the unit's own units, on every axis
     sensor_bias       bias [3]: a step of bias (baro: the first entry, in hPa)

@@ -18,7 +18,9 @@ NAN = float("nan")
 class SensorChannel:
     """The faults of one sensor unit, applied to each sample it produces, in this order: delay (the
     sample from N samples ago), stuck (the first sample after the onset, held), bias step and drift, extra
-    noise, garbage, off (no sample at all). GPS-only kinds are kept as fields the GPS sensor reads."""
+    noise, garbage, off (no sample at all). GPS-only kinds are kept as fields the GPS sensor reads. A GPS
+    sample is its position and velocity (N, E, D, vN, vE, vD): bias and drift act on the position, the
+    others on both."""
 
     def __init__(self, unit: str):
         self.unit = unit
@@ -83,13 +85,13 @@ class SensorChannel:
         garbage = None
         for f, t0, rng in self.faults:
             k = f.kind
-            if k == "sensor_bias":
+            if k == "sensor_bias":                  # on the first three values (a GPS: its position)
                 b = f.params["bias"]
-                for i in range(n):
+                for i in range(n if n < 3 else 3):
                     out[i] += b[i]
             elif k == "sensor_drift":
                 r, dt = f.params["rate"], t - t0
-                for i in range(n):
+                for i in range(n if n < 3 else 3):
                     out[i] += r[i] * dt
             elif k == "sensor_noise":
                 s = f.params["sigma"]

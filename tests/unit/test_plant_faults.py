@@ -234,3 +234,19 @@ def test_faulted_sensor_samples_are_noted_clean_and_as_sent_only_when_asked():
     assert (t, unit, fresh) == (0.001, "accel", True) and sent[0] == pytest.approx(clean[0] + 0.5)
     assert gyro[1] == "gyro" and gyro[4] is False
     assert gps[1] == "gps" and gps[4] is True and gps[5:] == (2, 10) and gps[2] == gps[3]
+
+
+def test_a_stuck_or_delayed_gps_repeats_its_whole_fix_velocity_included():
+    """The plant used to hold only the position: a 'stuck' GPS went on reporting the vehicle's velocity."""
+    moving = X[:3] + (2.0, -1.0, 0.5) + X[6:]
+    faster = X[:3] + (4.0, 1.0, -0.5) + X[6:]
+    s = _sensors({"kind": "sensor_stuck", "target": "gps"})
+    first = s.gps(0, moving)
+    later = s.gps(100000, faster)
+    assert later[6:11] == first[6:11] and first[7:10] == (200, -100, 50)      # vel, vn, ve, vd, cog held
+    d = _sensors({"kind": "sensor_delay", "target": "gps", "params": {"samples": 1}})
+    d.gps(0, moving)
+    d.gps(100000, faster)
+    assert d.gps(200000, X)[7:10] == (400, 100, -50)                          # one sample late
+    b = _sensors({"kind": "sensor_bias", "target": "gps", "params": {"bias": [1.0, 0.0, 0.0]}})
+    assert b.gps(0, moving)[7:10] == (200, -100, 50)                           # a bias moves the position only
