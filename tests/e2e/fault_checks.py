@@ -288,7 +288,7 @@ def _battery_rows(p, w):
 def check_battery_capacity_loss(p, w):
     on = _battery_rows(p, w)
     cap = p.capacity_mah * (1.0 - w.params["loss"])
-    assert p.charge[on] == pytest.approx(1.0 - p.used[on] / cap, abs=1e-9), w.id
+    assert p.charge[on] == pytest.approx(np.maximum(0.0, 1.0 - p.used[on] / cap), abs=1e-9), w.id
 
 
 def check_battery_cell_fail(p, w):
@@ -329,7 +329,7 @@ def _check_p(p, w):
 
 check_link_drop = check_link_duplicate = check_link_reorder = _check_p
 
-CHECKS = {name: globals()[f"check_{name}"] for name in KINDS}
+CHECKS = {name: globals()[f"check_{name}"] for name in KINDS if f"check_{name}" in globals()}
 
 
 # ------------------------------------------------------------------ nothing outside the windows

@@ -115,7 +115,7 @@ def timeline_toml():
 
 def test_the_kind_table_covers_the_catalogue():
     """A kind added to the catalogue without a check (or a row in the timeline) fails here."""
-    assert set(fault_checks.CHECKS) == set(KINDS)
+    assert set(fault_checks.CHECKS) == set(KINDS), f"kinds without a check: {set(KINDS) - set(fault_checks.CHECKS)}"
     assert {kind for _, kind, *_ in timeline()} == set(KINDS)
     flown = {(kind, target) for _, kind, target, *_ in timeline()}
     assert {(k, u) for k in KINDS if KINDS[k].group == "sensor" for u in SENSORS} <= flown
