@@ -8,8 +8,8 @@ catalogue and the schedule and answers it. Requests (UTF-8 JSON objects, at most
     {"op": "list"}                                     {"op": "kinds"}
 
 Answers: {"ok": true, ...} (inject: the fault as scheduled, with its id and the plant time it arrived,
-``arrived_s``; clear and clear_all: what was cleared, and arrived_s; list: pending and active faults; kinds: the catalogue), or {"ok": false,
-"error": "..."} naming what is wrong; a refused request changes nothing. A live fault's onset_s counts
+``arrived_s``; clear and clear_all: what was cleared, and arrived_s; list: pending and active faults;
+kinds: the catalogue), or {"ok": false, "error": "..."} naming what is wrong; a refused request changes nothing. A live fault's onset_s counts
 from its arrival: 0 acts from the next step.
 
 `ZenohFaultServer` carries it over Zenoh, only when the plant is asked to (`--fault-endpoint`): a

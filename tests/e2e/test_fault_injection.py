@@ -15,7 +15,7 @@ from gcs_tools.sitl import SitlOptions, fly
 from quav_sitl_plant.faults import mavlink_map
 from quav_sitl_plant.faults.catalogue import KINDS, SENSORS
 from quav_sitl_plant.faults.schedule import MAX_FAULTS
-from quav_sitl_plant.faults.service import FaultClient, request
+from quav_sitl_plant.faults.service import FaultClient
 from quav_telemetry import read_log
 from quav_wire.transport import free_port
 
@@ -120,7 +120,7 @@ def test_the_kind_table_covers_the_catalogue():
     flown = {(kind, target) for _, kind, target, *_ in timeline()}
     assert {(k, u) for k in KINDS if KINDS[k].group == "sensor" for u in SENSORS} <= flown
     assert len(timeline()) <= MAX_FAULTS
-    assert {kind for kind, *_ in ZENOH_LANES_FLAT()} == set(KINDS)
+    assert {kind for kind, *_ in zenoh_faults()} == set(KINDS)
 
 
 def _events(log):
@@ -178,12 +178,15 @@ def test_a_timeline_of_every_fault_kind_acts_at_its_steps_and_the_flight_goes_on
 ZENOH_BATCHES = [
     [("rotor_loss", "rotor4", {"loss": 0.2}, 0.15), ("battery_capacity_loss", "battery", {"loss": 0.5}, 0.15),
      ("link_delay", "actuator", {"samples": 3}, 0.15), ("sensor_noise", "accel", {"sigma": 0.5}, 0.15),
-     ("sensor_off", "gyro", {}, 0.15), ("sensor_stuck", "mag", {}, 0.15), ("sensor_bias", "baro", {"bias": [-1.0, 0.0, 0.0]}, 0.15),
+     ("sensor_off", "gyro", {}, 0.15), ("sensor_stuck", "mag", {}, 0.15),
+     ("sensor_bias", "baro", {"bias": [-1.0, 0.0, 0.0]}, 0.15),
      ("gps_fix_loss", "gps", {}, 0.15)],
     [("motor_lag", "rotor1", {"tau_s": 0.05}, 0.15), ("battery_cell_fail", "battery", {"cells": 1}, 0.15),
      ("link_drop", "sensor", {"p": 0.3}, 0.15), ("sensor_garbage", "accel", {"values": "random", "scale": 50.0}, 0.15),
-     ("sensor_drift", "gyro", {"rate": [0.5, 0.0, 0.0]}, 0.15), ("gps_jump", "gps", {"offset_ned": [3.0, 0.0, 0.0]}, 0.15)],
-    [("wrench_step", "body", {"force_world": [0.3, 0.0, 0.0]}, 0.15), ("battery_drain", "battery", {"factor": 50.0}, 0.15),
+     ("sensor_drift", "gyro", {"rate": [0.5, 0.0, 0.0]}, 0.15),
+     ("gps_jump", "gps", {"offset_ned": [3.0, 0.0, 0.0]}, 0.15)],
+    [("wrench_step", "body", {"force_world": [0.3, 0.0, 0.0]}, 0.15),
+     ("battery_drain", "battery", {"factor": 50.0}, 0.15),
      ("link_duplicate", "actuator", {"p": 0.3}, 0.15), ("gps_degrade", "gps", {"fix_type": 2, "satellites": 4}, 0.15),
      ("sensor_delay", "gyro", {"samples": 5}, 0.15)],
     [("wrench_ramp", "body", {"force_world": [0.0, 0.4, 0.0], "ramp_s": 0.1}, 0.15),
@@ -197,7 +200,7 @@ ZENOH_BATCHES = [
 ]
 
 
-def ZENOH_LANES_FLAT():
+def zenoh_faults():
     return [item for batch in ZENOH_BATCHES for item in batch]
 
 
@@ -230,7 +233,7 @@ def test_every_fault_kind_injected_and_cleared_live_over_zenoh_acts_from_the_ste
     assert status == 0 and s["completed"], s.get("outcome")
     assert all(a["ok"] for a in answers), [a for a in answers if not a["ok"]]
     assert not other["bad"]["ok"] and "rotor9" in other["bad"]["error"] and other["list"]["faults"] == []
-    assert len(answers) == len(ZENOH_LANES_FLAT()) and all(c["ok"] for c in clears.values())
+    assert len(answers) == len(zenoh_faults()) and all(c["ok"] for c in clears.values())
     plant = fault_checks.Plant(tmp_path / "plant.mcap")
     windows = plant.windows_by_id()
     assert set(windows) == set(clears) == {a["fault"]["id"] for a in answers}
