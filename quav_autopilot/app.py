@@ -293,6 +293,17 @@ class Autopilot:
             return False
         if self.state is not None and s.t <= self.state.t:
             return False                      # a duplicate or reordered sample: nothing new
+        w = self.failsafe.odom
+        if w is not None and self.cfg.state_source == "odometry":
+            # a position that no longer moves while the velocity does (FS_ODOM_STALE_T): a lost source
+            was = w.frozen
+            if not w.update(s.t, s.p, s.v):
+                self.source_stats.frozen += 1
+                if not was:
+                    self.failsafe.odometry_frozen(s.t)
+                return False
+            if was:
+                self.failsafe.odometry_moving(s.t)
         self.state = self.smoother(s) if self.smoother is not None else s
         return True
 

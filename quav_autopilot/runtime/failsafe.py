@@ -18,6 +18,12 @@ longer than FS_STATE_TO in flight:
   On the ground (armed, idle) a lost state disarms. FS_STATE_ACT is ours: PX4 has no one parameter for
   this (without a position it descends, without an attitude it terminates; so do we with FS_STATE_ACT 0).
 
+Frozen odometry position (FS_ODOM_STALE_T, ours; 0 off). A state source that still sends but whose
+position no longer moves while its velocity does (estimation/position_watch.py) is a lost source: its
+samples are refused (counted, `source_stats.frozen`) from the moment it is judged frozen, said as a
+CRITICAL STATUSTEXT, and the state-loss failsafe above follows FS_STATE_TO later. PX4's EKF2 has no such
+timeout: it gates each external-vision position by its innovation (EKF2_EVP_GATE) and stops fusing it.
+
 Ground station link (COM_DL_LOSS_T, NAV_DLL_ACT, PX4's names, values and default: 0 disabled, 1 hold,
 2 RTL, 3 land, 5 terminate; COM_DL_LOSS_T from 0.1 s here, from 5 s on PX4). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
 none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss (disarmed, a
@@ -41,6 +47,7 @@ from dataclasses import dataclass
 
 from ..control.level_descent import LevelDescent
 from ..estimation.imu_only import AttitudeFilter, BaroVertical
+from ..estimation.position_watch import MOVED_M, FrozenPosition
 from ..estimation.sources import IMU_MAX_ACCEL, IMU_MAX_GYRO
 from ..link.mavlink_ids import (ESTIMATE_BITS, MAV_SEVERITY_CRITICAL as CRITICAL, MAV_SEVERITY_INFO as INFO,
                                 MAV_SEVERITY_WARNING as WARNING, SENSOR_3D_ACCEL, SENSOR_3D_GYRO, SENSOR_3D_MAG,
@@ -62,6 +69,7 @@ class FailsafeConfig:
     dl_loss_t: float = 10.0     # COM_DL_LOSS_T [s]
     dll_action: int = 0         # NAV_DLL_ACT: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate
     gps_timeout_s: float = 1.0  # s without a 3D fix before the GPS counts as lost
+    odom_stale_t: float = 0.1   # FS_ODOM_STALE_T [s]: ODOMETRY position frozen this long while moving (0 off)
 
 
 class Presence:
@@ -163,6 +171,8 @@ class Failsafes:
         self._active: str | None = None           # the failsafe whose action is in force (`active`)
         self.due = math.inf                       # tick() is owed from this time on
         self.on_takeover = None                   # called when a GCS takes the vehicle back from the descent
+        # the ODOMETRY position watch (FS_ODOM_STALE_T); the owner feeds it each sample (None: off)
+        self.odom: FrozenPosition | None = FrozenPosition(cfg.odom_stale_t) if cfg.odom_stale_t > 0 else None
 
     @property
     def active(self) -> str | None:
@@ -179,6 +189,12 @@ class Failsafes:
     def configure(self, cfg: FailsafeConfig) -> None:
         self.cfg = cfg
         self.gcs.timeout, self.gps.timeout = cfg.dl_loss_t, cfg.gps_timeout_s
+        if cfg.odom_stale_t <= 0:
+            self.odom = None
+        elif self.odom is None:
+            self.odom = FrozenPosition(cfg.odom_stale_t)
+        else:
+            self.odom.timeout = cfg.odom_stale_t
         self._due()
 
     def _due(self) -> None:
@@ -233,6 +249,17 @@ class Failsafes:
             sup.land(t, s)
 
     # ------------------------------------------------------------------ the state estimate
+
+    def odometry_frozen(self, t: float) -> None:
+        """The ODOMETRY position was just judged frozen (self.odom): its samples are refused from now on."""
+        w = self.odom
+        self._say("odometry_frozen", "entry", t, f"odometry position frozen for {t - w.since:.3f} s while its "
+                  f"velocity moved {w.moved:.3f} m: state source refused", CRITICAL if self.sup.armed else WARNING,
+                  since=w.since, moved_m=w.moved, min_moved_m=MOVED_M)
+
+    def odometry_moving(self, t: float) -> None:
+        """The frozen ODOMETRY position changed again: its samples are used again."""
+        self._say("odometry_frozen", "exit", t, "odometry position moving again: state source used", INFO)
 
     def state_missing(self, t: float, s, sample) -> None:
         """A control period without a new state (s: the last good one): track the IMU from it."""
