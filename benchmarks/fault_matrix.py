@@ -7,7 +7,8 @@ after the onset (peak and RMS of |plant truth - the autopilot's reference| at th
 to the end of the flight: summary.json's "faults" block, gcs_tools/truth_score.py), the wrench estimator's
 error against the true disturbance while the fault acts (peak force error, time to within 5 %), and the
 detection time where the vehicle has a detector (the rotor failure detection's "rotor_failure" event in
-/autopilot/events after the onset, with the rotor it named; "-" when none came).
+/autopilot/events after the onset, with the rotor it named, or the frozen-odometry check's "odometry_frozen"
+failsafe event; "-" when none came).
 
 Full: the 150 s paper mission and its ground variant, onset 60 s into the flight, every magnitude. Quick
 (--quick): one magnitude per kind on a 12 s paper-start mission (onset 3 s after the release) and a few kinds
@@ -121,8 +122,13 @@ def classify(summary: dict, events: list[tuple[float, dict]], onset: float | Non
     texts = [(t, str(e.get("value", e.get("text", "")))) for t, e in events if e.get("kind") in ("text", "failsafe")]
     after = [(t, s) for t, s in texts if onset is None or t >= onset - 1e-9]
     # the vehicle's rotor failure detection logs a "rotor_failure" event (quav_autopilot/app.py)
-    detected = next((f"{t - onset:.3f} (rotor {e.get('rotor')})" for t, e in events
-                     if onset is not None and e.get("kind") == "rotor_failure" and t >= onset - 1e-9), None)
+    # ... and its frozen-odometry check a "failsafe" event named "odometry_frozen"
+    detected = next((f"{t - onset:.3f} (rotor {e.get('rotor')})" if e.get("kind") == "rotor_failure"
+                     else f"{t - onset:.3f} (odometry frozen)" for t, e in events
+                     if onset is not None and t >= onset - 1e-9 and (e.get("kind") == "rotor_failure" or (
+                         e.get("kind") == "failsafe" and isinstance(e.get("value"), dict)
+                         and e["value"].get("name") == "odometry_frozen" and e["value"].get("phase") == "entry"))),
+                    None)
     failsafe = any("failsafe" in s.lower() for _, s in after) or any(
         e.get("kind") == "failsafe" for t, e in events if onset is None or t >= onset - 1e-9)
     if name == "completed":
