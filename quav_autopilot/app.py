@@ -287,14 +287,15 @@ class Autopilot:
         """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
         if self.cfg.state_source == "odometry":
             s = from_odometry(rec, t, self.source_stats)
+            w = self.failsafe.odom
         else:
             s = from_ground_truth(rec, t, self._origin_lla(), self.source_stats)
+            w = None
         if s is None:
             return False
         if self.state is not None and s.t <= self.state.t:
             return False                      # a duplicate or reordered sample: nothing new
-        w = self.failsafe.odom
-        if w is not None and self.cfg.state_source == "odometry":
+        if w is not None:
             # a position that no longer moves while the velocity does (FS_ODOM_STALE_T): a lost source
             was = w.frozen
             if not w.update(s.t, s.p, s.v):

@@ -3,9 +3,10 @@
 One flight: a GCS heard for 0.5 s then silent (COM_DL_LOSS_T 0.5 s, NAV_DLL_ACT 1 = hold), then the
 odometry (the state source) gone 1.5 s after the release, the gyro and barometer noisy: the link loss
 holds, the state loss descends level on the IMU and barometer to the ground (at 0.7 m/s) and disarms. Another: the
-odometry, accelerometer and gyro gone at once: termination. Each action within its timeout and one
-control period of vehicle time, and the right one; what a ground station sees of it (STATUSTEXT, mode,
-SYS_STATUS health, EXTENDED_SYS_STATE) checked on the way."""
+odometry, accelerometer and gyro gone at once: termination. A third: the odometry position stuck in the
+line (its velocity live), judged frozen (FS_ODOM_STALE_T) and, with FS_STATE_ACT 1, terminated. Each action
+within its timeout and one control period of vehicle time, and the right one; what a ground station sees
+of it (STATUSTEXT, mode, SYS_STATUS health, EXTENDED_SYS_STATE) checked on the way."""
 import math
 
 import numpy as np
@@ -59,6 +60,17 @@ target = "{unit}"
 onset_s = 1.0
 """ for unit in ("odometry", "accel", "gyro"))
 
+STUCK = """
+name = "odometry_stuck"
+description = "the odometry position stuck 1.5 s after the release, in the line (velocity live)"
+start = "paper"
+[[faults]]
+kind = "sensor_stuck"
+target = "odometry"
+onset_s = 1.5
+"""
+ODOM_STALE_T = 0.1             # FS_ODOM_STALE_T's default
+
 
 def _failsafes(out):
     return [m["value"] for _, m in read_log(out / "autopilot.mcap").messages("/autopilot/events")
@@ -70,9 +82,9 @@ def _modes(out):
             if m["kind"] == "mode"]
 
 
-def _fault_onsets(out):
+def _fault_onsets(out, kind="sensor_off"):
     return [m["t"] for _, m in read_log(out / "plant.mcap").messages("/plant/faults") if m["event"] == "injected"
-            and m["kind"] == "sensor_off"]
+            and m["kind"] == kind]
 
 
 def _fly(tmp_path, scenario, during, params="", log_rate=100.0):
@@ -157,4 +169,30 @@ def test_state_and_imu_lost_at_once_terminate_the_flight(tmp_path):
     w = plant.series("/plant/wrench")
     tw, rotors = np.asarray(w["t"]), np.asarray(w["rotors"])
     assert (rotors[(tw > release + 0.01) & (tw <= entry["t"])] > 100.0).all()      # flying until then
+    assert (rotors[tw > entry["t"] + CONTROL_PERIOD + 1e-9] == 0.0).all()   # motors off from the next step
+
+
+def test_a_stuck_odometry_position_is_judged_frozen_and_the_state_loss_failsafe_follows(tmp_path):
+    seen = {}
+
+    def during(v, pids):
+        v.wait(lambda: not v.armed, 5.0)
+        seen["texts"] = [(sev, txt) for _, sev, txt in v.texts]
+
+    status, s = _fly(tmp_path, STUCK, during, "FS_STATE_ACT 1\n", log_rate=1000.0)
+    frozen, entry = _failsafes(tmp_path)
+    onset, = _fault_onsets(tmp_path, "sensor_stuck")
+    # the position reported from the onset's sample on is that sample's: frozen FS_ODOM_STALE_T after it
+    assert frozen["name"] == "odometry_frozen" and frozen["since"] == pytest.approx(onset, abs=CONTROL_PERIOD + 1e-9)
+    assert ODOM_STALE_T - 1e-9 < frozen["t"] - frozen["since"] <= ODOM_STALE_T + CONTROL_PERIOD + 1e-9
+    assert frozen["moved_m"] > 0.01
+    # its samples refused from then on: the state-loss failsafe FS_STATE_TO after the last one used
+    assert entry["name"] == "state_loss" and entry["action"] == "terminate"
+    assert STATE_TO - 1e-9 < entry["t"] - entry["since"] <= STATE_TO + CONTROL_PERIOD + 1e-9
+    assert entry["since"] == pytest.approx(frozen["t"] - CONTROL_PERIOD, abs=1e-9)
+    assert status == 8 and s["outcome"]["message"].startswith("failsafe: state_loss -> terminate at ")
+    assert any(sev == 2 and txt.startswith("odometry position frozen for 0.10") for sev, txt in seen["texts"])
+    assert s["autopilot_stats"]["state_source"]["frozen"] > 0
+    w = read_log(tmp_path / "plant.mcap").series("/plant/wrench")
+    tw, rotors = np.asarray(w["t"]), np.asarray(w["rotors"])
     assert (rotors[tw > entry["t"] + CONTROL_PERIOD + 1e-9] == 0.0).all()   # motors off from the next step
