@@ -287,14 +287,24 @@ class Autopilot:
         """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
         if self.cfg.state_source == "odometry":
             s = from_odometry(rec, t, self.source_stats)
-            w = self.failsafe.odom
+            w, g = self.failsafe.odom, self.failsafe.gate
         else:
             s = from_ground_truth(rec, t, self._origin_lla(), self.source_stats)
-            w = None
+            w = g = None
         if s is None:
             return False
         if self.state is not None and s.t <= self.state.t:
             return False                      # a duplicate or reordered sample: nothing new
+        if g is not None:
+            # a position farther from its prediction than the vehicle can move (FS_ODOM_GATE): refused
+            was = g.refusing
+            if not g.update(s.t, s.p, s.v):
+                self.source_stats.jumped += 1
+                if not was:
+                    self.failsafe.odometry_jumped(s.t)
+                return False
+            if was:
+                self.failsafe.odometry_consistent(s.t)
         if w is not None:
             # a position that no longer moves while the velocity does (FS_ODOM_STALE_T): a lost source
             was = w.frozen

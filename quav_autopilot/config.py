@@ -46,6 +46,8 @@ SCHEMA = {
         "dl_loss_t": Field("float", 10.0, lo=0.1, hi=300.0, doc="COM_DL_LOSS_T: s without a GCS heartbeat"),
         "dll_action": Field("int", 0, lo=0, hi=5, doc="NAV_DLL_ACT: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate"),
         "gps_timeout_s": Field("float", 1.0, lo=0.05, hi=60.0, doc="s without a 3D fix: GPS lost"),
+        "odom_gate_m": Field("float", 1.0, lo=0.0, hi=1e3, doc="FS_ODOM_GATE: m an ODOMETRY position may lie "
+                             "from its prediction before it is refused as a jump (0 off)"),
         "odom_stale_t": Field("float", 0.1, lo=0.0, hi=60.0, doc="FS_ODOM_STALE_T: s an ODOMETRY position may "
                               "stay the same while its velocity moves the vehicle (0 off)"),
     },

@@ -25,12 +25,14 @@ IMU_MAX_GYRO = 200.0    # rad/s (~11500 deg/s): several times any MEMS IMU's ran
 
 
 class SourceStats:
-    __slots__ = ("accepted", "nonfinite", "bad_quaternion", "out_of_range", "bad_frame", "imu_refused", "frozen")
+    __slots__ = ("accepted", "nonfinite", "bad_quaternion", "out_of_range", "bad_frame", "imu_refused", "frozen",
+                 "jumped")
 
     def __init__(self):
         self.accepted = self.nonfinite = self.bad_quaternion = self.out_of_range = self.bad_frame = 0
         self.imu_refused = 0
         self.frozen = 0     # ODOMETRY samples refused as a frozen position (estimation/position_watch.py)
+        self.jumped = 0     # ODOMETRY samples refused as a position jump (estimation/position_gate.py)
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__slots__}

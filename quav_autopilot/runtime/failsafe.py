@@ -24,6 +24,11 @@ samples are refused (counted, `source_stats.frozen`) from the moment it is judge
 CRITICAL STATUSTEXT, and the state-loss failsafe above follows FS_STATE_TO later. PX4's EKF2 has no such
 timeout: it gates each external-vision position by its innovation (EKF2_EVP_GATE) and stops fusing it.
 
+Odometry position jump (FS_ODOM_GATE, ours; 0 off). A sample whose position lies farther from where the
+last accepted one predicts than the vehicle can have moved (estimation/position_gate.py) is refused
+(counted, `source_stats.jumped`); the first refusal of a run is a CRITICAL STATUSTEXT, the first sample
+taken again an INFO one; refusals that last end in the state-loss failsafe after FS_STATE_TO.
+
 Ground station link (COM_DL_LOSS_T, NAV_DLL_ACT, PX4's names, values and default: 0 disabled, 1 hold,
 2 RTL, 3 land, 5 terminate; COM_DL_LOSS_T from 0.1 s here, from 5 s on PX4). Armed only after a HEARTBEAT from a GCS (MAV_TYPE_GCS) was heard; lost when
 none came for more than COM_DL_LOSS_T of vehicle time; acted on in flight only, once per loss (disarmed, a
@@ -47,6 +52,7 @@ from dataclasses import dataclass
 
 from ..control.level_descent import LevelDescent
 from ..estimation.imu_only import AttitudeFilter, BaroVertical
+from ..estimation.position_gate import PositionGate
 from ..estimation.position_watch import MOVED_M, FrozenPosition
 from ..estimation.sources import IMU_MAX_ACCEL, IMU_MAX_GYRO
 from ..link.mavlink_ids import (ESTIMATE_BITS, MAV_SEVERITY_CRITICAL as CRITICAL, MAV_SEVERITY_INFO as INFO,
@@ -70,6 +76,7 @@ class FailsafeConfig:
     dll_action: int = 0         # NAV_DLL_ACT: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate
     gps_timeout_s: float = 1.0  # s without a 3D fix before the GPS counts as lost
     odom_stale_t: float = 0.1   # FS_ODOM_STALE_T [s]: ODOMETRY position frozen this long while moving (0 off)
+    odom_gate_m: float = 1.0    # FS_ODOM_GATE [m]: ODOMETRY position jump beyond the prediction refused (0 off)
 
 
 class Presence:
@@ -173,6 +180,8 @@ class Failsafes:
         self.on_takeover = None                   # called when a GCS takes the vehicle back from the descent
         # the ODOMETRY position watch (FS_ODOM_STALE_T); the owner feeds it each sample (None: off)
         self.odom: FrozenPosition | None = FrozenPosition(cfg.odom_stale_t) if cfg.odom_stale_t > 0 else None
+        # the ODOMETRY position gate (FS_ODOM_GATE); fed by the owner before the watch (None: off)
+        self.gate: PositionGate | None = PositionGate(cfg.odom_gate_m) if cfg.odom_gate_m > 0 else None
 
     @property
     def active(self) -> str | None:
@@ -195,6 +204,12 @@ class Failsafes:
             self.odom = FrozenPosition(cfg.odom_stale_t)
         else:
             self.odom.timeout = cfg.odom_stale_t
+        if cfg.odom_gate_m <= 0:
+            self.gate = None
+        elif self.gate is None:
+            self.gate = PositionGate(cfg.odom_gate_m)
+        else:
+            self.gate.gate = cfg.odom_gate_m
         self._due()
 
     def _due(self) -> None:
@@ -260,6 +275,15 @@ class Failsafes:
     def odometry_moving(self, t: float) -> None:
         """The frozen ODOMETRY position changed again: its samples are used again."""
         self._say("odometry_frozen", "exit", t, "odometry position moving again: state source used", INFO)
+
+    def odometry_jumped(self, t: float) -> None:
+        """The first ODOMETRY sample of a run of refusals by the position gate (self.gate)."""
+        self._say("odometry_jump", "entry", t, f"odometry position jumped beyond {self.gate.gate:.2f} m of its "
+                  "prediction: samples refused", CRITICAL if self.sup.armed else WARNING, gate_m=self.gate.gate)
+
+    def odometry_consistent(self, t: float) -> None:
+        """A sample taken again after the gate's refusals."""
+        self._say("odometry_jump", "exit", t, "odometry position consistent again: state source used", INFO)
 
     def state_missing(self, t: float, s, sample) -> None:
         """A control period without a new state (s: the last good one): track the IMU from it."""
