@@ -122,12 +122,13 @@ def classify(summary: dict, events: list[tuple[float, dict]], onset: float | Non
     texts = [(t, str(e.get("value", e.get("text", "")))) for t, e in events if e.get("kind") in ("text", "failsafe")]
     after = [(t, s) for t, s in texts if onset is None or t >= onset - 1e-9]
     # the vehicle's rotor failure detection logs a "rotor_failure" event (quav_autopilot/app.py)
-    # ... and its frozen-odometry check a "failsafe" event named "odometry_frozen"
+    # ... and its odometry checks a "failsafe" event named "odometry_frozen" or "odometry_jump"
+    watched = {"odometry_frozen": "odometry frozen", "odometry_jump": "odometry jump"}
     detected = next((f"{t - onset:.3f} (rotor {e.get('rotor')})" if e.get("kind") == "rotor_failure"
-                     else f"{t - onset:.3f} (odometry frozen)" for t, e in events
+                     else f"{t - onset:.3f} ({watched[e['value']['name']]})" for t, e in events
                      if onset is not None and t >= onset - 1e-9 and (e.get("kind") == "rotor_failure" or (
                          e.get("kind") == "failsafe" and isinstance(e.get("value"), dict)
-                         and e["value"].get("name") == "odometry_frozen" and e["value"].get("phase") == "entry"))),
+                         and e["value"].get("name") in watched and e["value"].get("phase") == "entry"))),
                     None)
     failsafe = any("failsafe" in s.lower() for _, s in after) or any(
         e.get("kind") == "failsafe" for t, e in events if onset is None or t >= onset - 1e-9)
