@@ -257,7 +257,7 @@ def test_every_fault_kind_injected_and_cleared_live_over_zenoh_acts_from_the_ste
 
 INJECT_FAILURE = 420
 OK, OFF, STUCK, GARBAGE, WRONG, SLOW, DELAYED = 0, 1, 2, 3, 4, 5, 6
-GYRO, ODOMETRY = ({v: k for k, v in mavlink_map.SENSOR_UNITS.items()}[u] for u in ("gyro", "odometry"))
+GYRO, ODOMETRY, GPS = ({v: k for k, v in mavlink_map.SENSOR_UNITS.items()}[u] for u in ("gyro", "odometry", "gps"))
 
 
 def _mavlink_pairs():
@@ -281,17 +281,15 @@ def _mavlink_pairs():
     return supported, refused
 
 
-# Accepted by the plant but not flown here: with the mapping's +-100 m of random odometry (the position the
-# vehicle flies on) for even 16 ms (two commands), the vehicle commands full thrust, then cuts its rotors and
-# is lost (measured: "lost: truth position error 16.1 m"); the autopilot has no jump rejection on ODOMETRY
-# yet. Odometry garbage is flown in the timeline (NaN, which the vehicle drops).
-NOT_IN_FLIGHT = {(ODOMETRY, GARBAGE)}
+# Every supported pair is flown. (Odometry GARBAGE, +-100 m of random position, lost the vehicle in 16 ms
+# before the position gate FS_ODOM_GATE refused such samples; now the vehicle rides its few ms out.)
+NOT_IN_FLIGHT: set = set()
 
 
 def _mavlink_batches(supported):
     """Batches of commands to different units (a lane per unit), each with its hold [s of vehicle time]:
     any odometry fault (the state the vehicle flies on) briefly, a rotor off or stuck briefly and alone,
-    the rest long enough for a GPS sample."""
+    the rest long enough for a sample of their unit (two for the GPS, at 10 Hz)."""
     lanes, alone = {}, []
     for unit, typ, _ in supported:
         if (unit, typ) in NOT_IN_FLIGHT:
@@ -299,7 +297,9 @@ def _mavlink_batches(supported):
         if unit == mavlink_map.MOTOR and typ in (OFF, STUCK):
             alone.append([(unit, typ, 0.01)])
         else:
-            lanes.setdefault(unit, []).append((unit, typ, 0.005 if unit == ODOMETRY else 0.15))
+            # a GPS fault holds 0.25 s: at least two of its 10 Hz samples whatever the phase (0.15 s may hold one)
+            hold = 0.005 if unit == ODOMETRY else 0.25 if unit == GPS else 0.15
+            lanes.setdefault(unit, []).append((unit, typ, hold))
     depth = max(len(lane) for lane in lanes.values())
     return [[lane[i] for lane in lanes.values() if i < len(lane)] for i in range(depth)] + alone
 
