@@ -55,6 +55,8 @@ class FaultService:
             req = json.loads(payload.decode("utf-8"), parse_constant=_no_constant)
         except (UnicodeDecodeError, ValueError) as exc:
             return {"ok": False, "error": f"not a JSON request ({exc})"}
+        except RecursionError:          # json nests by recursion: a deep enough payload would end the plant
+            return {"ok": False, "error": "not a JSON request (nested too deeply)"}
         if not isinstance(req, dict):
             return {"ok": False, "error": "a request is a JSON object with an 'op'"}
         op = req.get("op")
