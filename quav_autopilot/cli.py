@@ -185,7 +185,8 @@ def serve(cfg, ctrl, out: str | None, command_line: str = "", hil_port: int = 0,
                   signing=signing if signing_setup else None)
     ap.attach_gcs(gcs)
     if cfg.transport == "udp":
-        hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6)
+        hil = UdpLink(("127.0.0.1", hil_port), (cfg.plant_host, cfg.plant_port), spin_s=spin_us * 1e-6,
+                      only_remote=True)    # the plant is paired by its address: strangers are dropped unread
     elif cfg.transport == "tcp":
         hil = TcpLink((cfg.plant_host, cfg.tcp_port), listen=False, connect_timeout_s=cfg.silence_timeout_s)
     else:

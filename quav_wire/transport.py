@@ -43,11 +43,12 @@ _SEND_BLOCK_S = 1.0   # longest a send waits for socket buffer space before givi
 class LinkStats:
     """Per-link counters. `bytes` = bytes_sent + bytes_received."""
 
-    __slots__ = ("sent", "received", "bytes_sent", "bytes_received", "dropped", "errors")
+    __slots__ = ("sent", "received", "bytes_sent", "bytes_received", "dropped", "errors", "foreign")
 
     def __init__(self) -> None:
         self.sent = self.received = self.bytes_sent = self.bytes_received = 0
         self.dropped = self.errors = 0
+        self.foreign = 0        # datagrams from another address than the paired one, dropped unread
 
     @property
     def bytes(self) -> int:
@@ -158,7 +159,9 @@ class UdpLink(_Link):
     the first datagram arrives returns False. remote=(host, port): always send there.
     follow_source=False (with remote=None): send() goes to ``peer``, which only the owner sets
     (the plant points it at the source of the autopilot's *valid* messages, so a stray datagram
-    from elsewhere cannot steal the link). The socket is
+    from elsewhere cannot steal the link). only_remote=True (with a fixed remote: the autopilot,
+    whose plant's address it is given): recv() drops every datagram from another source address
+    unread, counted in ``stats.foreign``, and waits on for the rest of its timeout. The socket is
     non-blocking (fileno() can go into a selector); recv(timeout) polls it. Socket buffers are
     asked for `buffer_bytes` (the kernel caps them at net.core.[rw]mem_max). `spin_s` > 0 makes
     recv busy-poll that long before sleeping in poll(); on this project's shared 2-vCPU machines
@@ -167,7 +170,7 @@ class UdpLink(_Link):
 
     def __init__(self, local: tuple[str, int] = ("127.0.0.1", 0),
                  remote: tuple[str, int] | None = None, *, buffer_bytes: int = 4 << 20,
-                 spin_s: float = 0.0, follow_source: bool = True) -> None:
+                 spin_s: float = 0.0, follow_source: bool = True, only_remote: bool = False) -> None:
         self._sock = None
         self.spin_s = float(spin_s)
         lhost, lport = _addr(local, "local")
@@ -177,6 +180,9 @@ class UdpLink(_Link):
         self._sock = sock
         self._peer = self.remote
         self._reply_to_source = remote is None and follow_source
+        if only_remote and self.remote is None:
+            raise ValueError("only_remote needs a fixed remote address")
+        self._only = self.remote if only_remote else None
         self._poll = select.poll()
         self._poll.register(sock.fileno(), _POLLIN)
         self.last_source: tuple | None = None
@@ -251,10 +257,33 @@ class UdpLink(_Link):
             if got is None:
                 return None
         data, src = got
+        only = self._only
+        if only is not None and (src[1] != only[1] or src[0] != only[0]):
+            return self._recv_from_remote(timeout_s)
         if self._reply_to_source:
             self._peer = src
         self.last_source = src
         st = self.stats
+        st.received += 1
+        st.bytes_received += len(data)
+        return data
+
+    def _recv_from_remote(self, timeout_s: float | None) -> bytes | None:
+        """recv() after a stranger's datagram: count it, then drop strangers until the remote's datagram
+        or the end of the timeout (wall time: this is I/O, not control)."""
+        sock, only, st = self._sock, self._only, self.stats
+        st.foreign += 1
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            left = None if deadline is None else max(0.0, deadline - time.monotonic())
+            got = self._wait(sock, left)
+            if got is None:
+                return None
+            data, src = got
+            if src[1] == only[1] and src[0] == only[0]:
+                break
+            st.foreign += 1
+        self.last_source = src
         st.received += 1
         st.bytes_received += len(data)
         return data
