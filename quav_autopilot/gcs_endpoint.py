@@ -73,6 +73,7 @@ class GcsEndpoint:
         self.stranger_datagrams = self.stranger_bytes_in = self.stranger_bytes_out = 0
         self.stranger_refused = 0           # answers to strangers dropped beyond their credit
         self.signing = signing              # quav_wire.signing.LinkSigning, or None
+        self.undecodable = 0                # CRC-valid frames pymavlink could not decode (also in `bad`)
 
     @property
     def port(self) -> int:
@@ -84,7 +85,8 @@ class GcsEndpoint:
                 "routes": len(self.routes), "peers": len(self.peers), "peers_refused": self.peers_refused,
                 "peers_expired": self.peers_expired, "stranger_datagrams": self.stranger_datagrams,
                 "stranger_bytes_in": self.stranger_bytes_in, "stranger_bytes_out": self.stranger_bytes_out,
-                "stranger_refused": self.stranger_refused}
+                "stranger_refused": self.stranger_refused, "undecodable": self.undecodable,
+                "frames": self.frames.stats.as_dict()}
 
     def receive(self, now: float, limit: int = 64) -> list[Datagram]:
         """The datagrams received since the last call (never blocks); expires silent peers first."""
@@ -135,6 +137,7 @@ class GcsEndpoint:
                 m = self.mav.decode(bytearray(frame.raw))
             except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on bad payloads
                 self.bad += 1
+                self.undecodable += 1
                 continue
             if sig is not None and frame.signed:
                 m._signed, m._link_id = True, frame.raw[-13]    # verified above (pymavlink has no key)

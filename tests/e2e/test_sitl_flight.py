@@ -10,7 +10,6 @@ which proves the same about a transport, bad input or a take-off in a third of t
 from __future__ import annotations
 
 import os
-import random
 import signal
 import socket
 import threading
@@ -22,7 +21,6 @@ import pytest
 from gcs_tools.sitl import Ports, SitlOptions, fly
 from quav_autopilot.api import load_mission, paper_mission
 from quav_telemetry import read_log
-from quav_wire.codec import Encoder
 from quav_wire.transport import free_port
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -85,6 +83,7 @@ def test_lockstep_flight_matches_the_in_process_run(tmp_path, offline_reference,
                                 quiet=True, profile="paper", mission=None if mission is None else str(mission)))
     assert status == 0
     check_clean_exit(s, ports)
+    _CLEAN_FLIGHTS[(scenario, transport, str(mission))] = s
     assert s["transport"] == transport and s["sim_s"] == pytest.approx(m.duration, abs=0.5)
     assert s["duration_s"] == pytest.approx(m.duration, abs=0.5)
     assert_close_to_offline(s, offline_reference(scenario, mission))
@@ -184,56 +183,164 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert ap["jitter"]["samples"] > 1000 * m.duration * 2 / 3     # at 1 kHz, most periods of the mission timed
 
 
-def _garbage_sender(ports: Ports, stop: threading.Event, counts: dict) -> None:
-    """Mid-mission: garbage, bad CRCs, truncated frames, other sysids and NaN fields on HIL and GCS ports."""
-    rng = random.Random(4)
-    enc_other, enc = Encoder(7, 1), Encoder(1, 200)
-    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    nan = float("nan")
-    good_odo = enc.odometry(0, 1, 1, nan, 0.0, -2.0, (1.0, 0.0, 0.0, 0.0), 0, 0, 0, 0, 0, 0)
-    act = enc_other.hil_actuator_controls(0, [1.0] * 16, 129, 1)
-    cmd_other = mavlink.MAVLink_command_long_message(9, 1, 400, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav)
-    # arm/disarm with a NaN state is no command at all: DENIED, nothing changes
-    cmd_nan = mavlink.MAVLink_command_long_message(1, 1, 400, 0, nan, 0, 0, 0, 0, 0, 0).pack(mav)
-    bad_crc = bytearray(act)
-    bad_crc[-1] ^= 0xFF
-    payloads = [bytes(rng.getrandbits(8) for _ in range(n)) for n in (1, 7, 40, 300)]
-    payloads += [bytes(bad_crc), act[:-5], act, good_odo, b"\xfd" * 20]
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        while not stop.is_set():
-            for data in payloads:
-                for port in (ports.plant, ports.hil_autopilot):
-                    sock.sendto(data, ("127.0.0.1", port))
-                    counts["hil"] += 1
-            for data in (payloads[0], payloads[2], cmd_other, cmd_nan, bytes(bad_crc)):
-                sock.sendto(data, ("127.0.0.1", ports.gcs_vehicle))
-                counts["gcs"] += 1
-            stop.wait(0.02)
+#: clean lockstep flights of this session by (scenario, transport, mission): the fuzzed flight compares with
+#: test_lockstep_flight_matches_the_in_process_run[S5-zenoh-short] instead of flying its clean twin again
+_CLEAN_FLIGHTS: dict = {}
+FUZZ_FRAMES = 20_000          # datagrams per port during the fuzzed flight
+GCS_SYSID = 255               # the sysid fly()'s ground station (gcs_tools/connection.py) commands from
 
 
-def test_bad_input_mid_mission_is_dropped_and_counted(tmp_path, offline_reference):
-    """S5 on the paper's first helix (42 s), under fire for 30 s of it; flown as the offline loop flies it."""
+def _printed_peaks(s: dict) -> list[str]:
+    """The summary's peak lines as `quav-sitl run` prints them (estimate - reference and the truth)."""
+    from gcs_tools.summary_format import format_summary
+    return [line for line in format_summary(s).splitlines() if line.startswith("peak ")]
+
+
+def _udp_queues(ports: list[int]) -> dict[int, tuple[int, int]]:
+    """{port: (bytes waiting in the receive queue, datagrams the kernel dropped)} of the UDP sockets bound to
+    these loopback ports (/proc/net/udp)."""
+    out = {}
+    with open("/proc/net/udp") as f:
+        for line in f.readlines()[1:]:
+            cols = line.split()
+            port = int(cols[1].split(":")[1], 16)
+            if port in ports:
+                out[port] = (int(cols[4].split(":")[1], 16), int(cols[-1]))
+    return out
+
+
+def _fuzz_datagrams(seed: int = 20):
+    """FUZZ_FRAMES datagrams for each port (quav_wire/fuzz.py): the GCS ones split by the socket they go from,
+    "A" (never a valid foreign HEARTBEAT: it stays a stranger to the endpoint) or "H" (the rest: it becomes
+    a telemetry peer), so that the endpoint's stranger counters count exactly A's datagrams."""
+    from quav_wire.codec import pymavlink_crc_table
+    from quav_wire.framing import FrameParser
+    from quav_wire.fuzz import Fuzzer
+    fz = Fuzzer(seed, vehicle_sysid=1, allowed_sysid=GCS_SYSID)
+    probe = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
+    gcs = []
+    for _ in range(FUZZ_FRAMES):
+        data = fz.gcs_datagram()[1]
+        hb = any(f.msgid == 0 and f.sysid != 1 for f in probe.feed(data))
+        gcs.append(("H" if hb else "A", data))
+    hil = {end: [fz.hil_datagram()[1] for _ in range(FUZZ_FRAMES)] for end in ("plant", "autopilot")}
+    return fz, gcs, hil
+
+
+def _fuzz_sender(ports: Ports, gcs, hil, done: threading.Event, burst: int = 20, queued_max: int = 32_768) -> None:
+    """Bursts of `burst` datagrams per port, each sent once no receiver has more than `queued_max` bytes
+    waiting (the GCS socket's default buffer is ~200 kB): however loaded the machine, the kernel drops nothing."""
+    socks = {k: socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for k in ("A", "H", "hil")}
+    watched = [ports.gcs_vehicle, ports.plant, ports.hil_autopilot]
+    try:
+        for i in range(0, FUZZ_FRAMES, burst):
+            while max(q for q, _ in _udp_queues(watched).values()) > queued_max:
+                time.sleep(0.002)
+            for which, data in gcs[i:i + burst]:
+                socks[which].sendto(data, ("127.0.0.1", ports.gcs_vehicle))
+            for data in hil["plant"][i:i + burst]:
+                socks["hil"].sendto(data, ("127.0.0.1", ports.plant))
+            for data in hil["autopilot"][i:i + burst]:
+                socks["hil"].sendto(data, ("127.0.0.1", ports.hil_autopilot))
+            time.sleep(0.005)
+    finally:
+        for sock in socks.values():
+            sock.close()
+        done.set()
+
+
+def _expected_at_the_gcs_port(gcs) -> dict:
+    """What the vehicle's GCS side must count for the fuzz datagrams: its own frame parser's counters (the
+    same parser: this checks that each datagram arrived once and whole), pymavlink's decodes, and the orders
+    the allowed-GCS list must refuse (quav_autopilot/link/authority.py's rule, applied here message by message)."""
+    from quav_autopilot.link.authority import Authority
+    from quav_autopilot.link.telemetry import QUERY_COMMANDS
+    from quav_wire.codec import pymavlink_crc_table
+    from quav_wire.framing import FrameParser
+    parser = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
+    mav = mavlink.MAVLink(None)
+    authority = Authority(lambda: (GCS_SYSID, 0, 0, 0), QUERY_COMMANDS)
+    decoded = undecodable = refused = 0
+    for _, data in gcs:
+        for f in parser.feed(data):
+            try:
+                m = mav.decode(bytearray(f.raw))
+            except Exception:  # noqa: BLE001 - as the endpoint: pymavlink raises assorted errors
+                undecodable += 1
+                continue
+            decoded += 1
+            name = m.get_type()
+            if (m.get_srcSystem(), m.get_srcComponent()) == (1, 1) or name == "BAD_DATA":
+                continue
+            if getattr(m, "target_system", 0) not in (0, 1) or getattr(m, "target_component", 0) not in (0, 1):
+                continue
+            if authority.refuses(name, m, m.get_srcSystem()) is not None:
+                refused += 1
+    return {"frames": parser.stats.as_dict(), "decoded": decoded, "undecodable": undecodable, "refused": refused}
+
+
+def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference):
+    """S5 on the paper's first helix (42 s) with the allowed-GCS list set, while 20 000 fuzzed datagrams
+    (quav_wire/fuzz.py: every common message with extreme fields, HIL forgeries with the vehicle's own ids,
+    INJECT_FAILURE, bit flips, truncations, random bytes) go to each of the GCS port and both ends of the HIL
+    link. Lockstep is deterministic: the peaks equal the clean flight's to every printed digit; both
+    processes live to the end; every datagram is counted once, where it should be."""
+    fz, gcs, hil = _fuzz_datagrams()
     ports = explicit_ports()
-    stop, counts = threading.Event(), {"hil": 0, "gcs": 0}
-    sender = threading.Thread(target=_garbage_sender, args=(ports, stop, counts), daemon=True)
+    params = tmp_path / "params.txt"
+    params.write_text(f"MAV_GCS_ALLOW1 {GCS_SYSID}\n")
+    done, drops = threading.Event(), {}
+    sender = threading.Thread(target=_fuzz_sender, args=(ports, gcs, hil, done), daemon=True)
 
     def during(v, _pids):
         sender.start()
-        v.wait(lambda: False, 30.0)      # 30 s of the mission under fire
-        stop.set()
+        assert v.wait(done.is_set, 60.0), "the fuzz sender did not finish within the mission"
         sender.join()
+        drops.update({p: d for p, (_, d) in _udp_queues([ports.gcs_vehicle, ports.plant, ports.hil_autopilot]).items()})
 
-    status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path), ports=ports, during_flight=during, quiet=True,
-                                profile="paper", mission=str(SHORT)))
-    assert status == 0
-    check_clean_exit(s, ports)
+    status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path / "fuzzed"), ports=ports, during_flight=during,
+                                quiet=True, profile="paper", mission=str(SHORT),
+                                autopilot_args=["--params", str(params)]))
+    assert status == 0, s.get("error")
+    check_clean_exit(s, ports)          # both processes alive to the end and exited 0
     assert s["sim_s"] == pytest.approx(load_mission(SHORT).duration, abs=0.5)
-    assert counts["hil"] > 1000 and counts["gcs"] > 100
+    assert set(drops) == {ports.gcs_vehicle, ports.plant, ports.hil_autopilot}, drops
     ap, plant = s["autopilot_stats"], s["plant_stats"]
-    parser = ap["hil_parser"]
-    assert parser["garbage_bytes"] > 0 and parser["bad_crc"] > 0
-    assert ap["state_source"]["nonfinite"] > 0
-    assert sum(plant["dropped"].values()) > 0
-    assert ap["gcs"]["not_for_us"] > 0 and ap["gcs_endpoint"]["bad"] > 0
-    assert ap["gcs"]["commands"].get("DENIED", 0) > 0
+    assert ap["loop_errors"] == {} and ap["gcs"]["handler_errors"] == 0, (ap["loop_errors"], ap["gcs"]["last_error"])
+    # both ends of the HIL link: every stranger's datagram dropped unread by its source address, nothing parsed
+    assert plant["dropped"]["foreign_source"] + drops[ports.plant] == FUZZ_FRAMES
+    assert ap["hil_link"]["foreign"] + drops[ports.hil_autopilot] == FUZZ_FRAMES
+    assert plant["dropped"]["wrong_sysid"] == plant["dropped"]["foreign_compid"] == 0
+    hp = ap["hil_parser"]
+    assert hp["bad_crc"] == hp["garbage_bytes"] == hp["truncated"] == ap["wrong_sysid"] == 0
+    assert ap["state_source"]["nonfinite"] == 0 and ap["time_jumps"] == 0 and ap["backwards_samples"] == 0
+    # the GCS port: what the endpoint counted is exactly what the fuzzer sent, plus the ground station's frames
+    ep, link = ap["gcs_endpoint"], ap["gcs"]
+    a = [d for w, d in gcs if w == "A"]
+    assert drops[ports.gcs_vehicle] == 0, "the GCS socket dropped datagrams: the sender's pacing failed"
+    assert ep["stranger_datagrams"] == len(a) and ep["stranger_bytes_in"] == sum(map(len, a))
+    want = _expected_at_the_gcs_port(gcs)
+    got = ep["frames"]
+    for key in ("bad_crc", "bad_length", "bad_layout", "truncated", "garbage_bytes", "unknown_msgid", "signed",
+                "frames_v1"):
+        assert got[key] == want["frames"][key], (key, got, want["frames"])
+    ground = got["frames"] - want["frames"]["frames"]        # the ground station's own frames (all valid)
+    assert 0 < ground < 1000 and got["bytes_in"] == got["frame_bytes"] + got["garbage_bytes"]
+    assert ep["undecodable"] == want["undecodable"]
+    assert link["received"] == want["decoded"] + ground      # each decoded frame handled once
+    assert sum(link["refused_not_allowed"].values()) == want["refused"] > 500
+    assert fz.counts["inject_failure"] > 0 and link["refused_not_allowed"].get("COMMAND_LONG", 0) > 0
+    # lockstep: the fuzzed flight is the clean one
+    key = ("S5", "zenoh", str(SHORT))
+    if key not in _CLEAN_FLIGHTS:
+        status, clean = fly(SitlOptions(scenario="S5", transport="zenoh", out=str(tmp_path / "clean"), free_ports=True,
+                                        quiet=True, profile="paper", mission=str(SHORT)))
+        assert status == 0
+        _CLEAN_FLIGHTS[key] = clean
+    print(f"[fuzzed S5] {FUZZ_FRAMES} datagrams per port in {s['wall_s']:.1f} s of flight wall time; kernel drops "
+          f"{drops}; plant foreign_source {plant['dropped']['foreign_source']}, autopilot hil foreign "
+          f"{ap['hil_link']['foreign']}; GCS: {got['frames']} frames ({ground} the ground station's), bad_crc "
+          f"{got['bad_crc']}, truncated {got['truncated']}, unknown {got['unknown_msgid']}, undecodable "
+          f"{ep['undecodable']}, refused {sum(link['refused_not_allowed'].values())}, not_for_us {link['not_for_us']}")
+    assert _printed_peaks(s) == _printed_peaks(_CLEAN_FLIGHTS[key])
     assert_close_to_offline(s, offline_reference("S5", SHORT))
