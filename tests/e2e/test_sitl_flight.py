@@ -223,8 +223,10 @@ def _fuzz_datagrams(seed: int = 20):
         data = fz.gcs_datagram()[1]
         hb = any(f.msgid == 0 and f.sysid != 1 for f in probe.feed(data))
         gcs.append(("H" if hb else "A", data))
-    hil = {end: [fz.hil_datagram()[1] for _ in range(FUZZ_FRAMES)] for end in ("plant", "autopilot")}
-    return fz, gcs, hil
+    # the same datagrams to both HIL ends: each drops a stranger's datagram by its address, unparsed, so
+    # their content is what benchmarks/fuzz_long.py feeds the parsers in process
+    hil = [fz.hil_datagram()[1] for _ in range(FUZZ_FRAMES)]
+    return fz, gcs, {"plant": hil, "autopilot": hil}
 
 
 def _fuzz_sender(ports: Ports, gcs, hil, done: threading.Event, burst: int = 20, queued_max: int = 32_768) -> None:
