@@ -294,11 +294,15 @@ def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference
     done, drops = threading.Event(), {}
     sender = threading.Thread(target=_fuzz_sender, args=(ports, gcs, hil, done), daemon=True)
 
+    watched = [ports.gcs_vehicle, ports.plant, ports.hil_autopilot]
+
     def during(v, _pids):
         sender.start()
-        assert v.wait(done.is_set, 60.0), "the fuzz sender did not finish within the mission"
+        assert v.wait(done.is_set, 60.0), "the fuzz sender did not finish within 60 s of vehicle time"
         sender.join()
-        drops.update({p: d for p, (_, d) in _udp_queues([ports.gcs_vehicle, ports.plant, ports.hil_autopilot]).items()})
+        # every datagram read before the processes stop (in vehicle time: the receivers run on it)
+        assert v.wait(lambda: all(q == 0 for q, _ in _udp_queues(watched).values()), 5.0)
+        drops.update({p: d for p, (_, d) in _udp_queues(watched).items()})
 
     status, s = fly(SitlOptions(scenario="S5", out=str(tmp_path / "fuzzed"), ports=ports, during_flight=during,
                                 quiet=True, profile="paper", mission=str(SHORT),
@@ -306,7 +310,7 @@ def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference
     assert status == 0, s.get("error")
     check_clean_exit(s, ports)          # both processes alive to the end and exited 0
     assert s["sim_s"] == pytest.approx(load_mission(SHORT).duration, abs=0.5)
-    assert set(drops) == {ports.gcs_vehicle, ports.plant, ports.hil_autopilot}, drops
+    assert set(drops) == set(watched), drops
     ap, plant = s["autopilot_stats"], s["plant_stats"]
     assert ap["loop_errors"] == {} and ap["gcs"]["handler_errors"] == 0, (ap["loop_errors"], ap["gcs"]["last_error"])
     # both ends of the HIL link: every stranger's datagram dropped unread by its source address, nothing parsed
