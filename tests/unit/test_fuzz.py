@@ -157,3 +157,33 @@ def test_a_deeply_nested_fault_request_is_refused_not_raised():
     svc = FaultService(FaultSchedule(seed=0, dt=0.001))
     answer = svc.handle(b'{"op": "list", "x": ' + b"[" * 20_000 + b"}", 0.0)
     assert answer == {"ok": False, "error": "not a JSON request (nested too deeply)"} and svc.refused == 1
+
+
+def test_the_gcs_endpoint_counts_every_fuzzed_datagram_and_frame_once():
+    """Over loopback: stranger datagrams and bytes, the frame parser's counters and pymavlink's undecodable
+    frames in GcsEndpoint.stats add up to what was sent (the e2e flight checks the same in flight)."""
+    from quav_wire.codec import pymavlink_crc_table
+    from quav_wire.framing import FrameParser
+    fz = Fuzzer(seed=14, weights={"foreign": 0})   # no foreign HEARTBEAT: the sender stays a stranger
+    sent = [fz.gcs_datagram()[1] for _ in range(400)]
+    oracle = FrameParser(decode=False, extra_messages=pymavlink_crc_table(), pass_unknown=False)
+    frames = [f for d in sent for f in oracle.feed(d)]
+    ep = GcsEndpoint(0, [], own_sysid=1)
+    got = []
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            for i in range(0, len(sent), 50):
+                for d in sent[i:i + 50]:
+                    sock.sendto(d, ("127.0.0.1", ep.port))
+                for _ in range(100):
+                    got += ep.receive(0.0)
+                    if ep.received == min(i + 50, len(sent)):
+                        break
+    finally:
+        ep.close()
+    st = ep.stats
+    assert st["received"] == st["stranger_datagrams"] == len(sent) == len(got)
+    assert st["stranger_bytes_in"] == sum(map(len, sent))
+    assert st["frames"] == oracle.stats.as_dict()
+    assert st["frames"]["frames"] - st["frames"]["unknown_msgid"] == len(frames) > 100     # unknown ids dropped
+    assert sum(len(d.messages) for d in got) + st["undecodable"] == len(frames)
