@@ -17,6 +17,7 @@ starts (e.g. MAVProxy), with stdin and a line reader on its output.
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import queue
@@ -238,3 +239,26 @@ def processes():
     yield start
     for p in reversed(started):
         p.stop()
+
+
+@pytest.fixture(scope="session")
+def shared_flight(tmp_path_factory):
+    """f(name, run) -> (run's JSON-able result, its directory): `run(out_dir)` called once per test session
+    whichever pytest-xdist worker asks first (the others wait on a file lock and read its result), so two
+    tests can share one flight, e.g. the fuzzed flight and its clean twin's own test."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+    def get(name: str, run):
+        out = root / f"shared-{name}"
+        result = out / "shared.json"
+        with open(root / f"shared-{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                if not result.exists():
+                    out.mkdir(parents=True, exist_ok=True)
+                    result.write_text(json.dumps(run(out)))
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+        return json.loads(result.read_text()), out
+    return get

@@ -9,6 +9,7 @@ which proves the same about a transport, bad input or a take-off in a third of t
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import socket
@@ -68,22 +69,35 @@ def explicit_ports() -> Ports:
                  tcp=free_port("tcp"))
 
 
+def _clean_flight(scenario: str, transport: str, mission: Path | None, out: Path) -> dict:
+    ports = explicit_ports()
+    status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(out), ports=ports,
+                                quiet=True, profile="paper", mission=None if mission is None else str(mission)))
+    return {"status": status, "summary": s, "ports": dataclasses.asdict(ports)}
+
+
+#: the clean twin of the fuzzed flight (test_fuzzed_lockstep_flight_equals_the_clean_one): flown once per session
+CLEAN_TWIN = ("S5", "zenoh", SHORT)
+
+
 @pytest.mark.parametrize("scenario, transport, mission", [
     pytest.param("S5", "udp", None, id="S5-udp-paper"),      # disturbed, the whole paper mission: estimator converged
     pytest.param("S1", "udp", SHORT, id="S1-udp-short"), pytest.param("S1", "zenoh", SHORT, id="S1-zenoh-short"),
     pytest.param("S5", "zenoh", SHORT, id="S5-zenoh-short"),
     pytest.param("S1", "tcp", SHORT, id="S1-tcp-short")])   # tcp: PX4's simulator protocol
-def test_lockstep_flight_matches_the_in_process_run(tmp_path, offline_reference, scenario, transport, mission):
+def test_lockstep_flight_matches_the_in_process_run(tmp_path, offline_reference, shared_flight, scenario,
+                                                    transport, mission):
     """Each transport flies a scenario as the offline loop does on the same mission. One case flies the whole
     paper mission; the others fly its first helix: that the bytes cross a transport unchanged does not
     need 150 s to show."""
-    ports = explicit_ports()
     m = paper_mission() if mission is None else load_mission(mission)
-    status, s = fly(SitlOptions(scenario=scenario, transport=transport, out=str(tmp_path), ports=ports,
-                                quiet=True, profile="paper", mission=None if mission is None else str(mission)))
+    if (scenario, transport, mission) == CLEAN_TWIN:
+        r, tmp_path = shared_flight("S5-zenoh-short", lambda out: _clean_flight(*CLEAN_TWIN, out))
+    else:
+        r = _clean_flight(scenario, transport, mission, tmp_path)
+    status, s, ports = r["status"], r["summary"], Ports(**r["ports"])
     assert status == 0
     check_clean_exit(s, ports)
-    _CLEAN_FLIGHTS[(scenario, transport, str(mission))] = s
     assert s["transport"] == transport and s["sim_s"] == pytest.approx(m.duration, abs=0.5)
     assert s["duration_s"] == pytest.approx(m.duration, abs=0.5)
     assert_close_to_offline(s, offline_reference(scenario, mission))
@@ -183,9 +197,6 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert ap["jitter"]["samples"] > 1000 * m.duration * 2 / 3     # at 1 kHz, most periods of the mission timed
 
 
-#: clean lockstep flights of this session by (scenario, transport, mission): the fuzzed flight compares with
-#: test_lockstep_flight_matches_the_in_process_run[S5-zenoh-short] instead of flying its clean twin again
-_CLEAN_FLIGHTS: dict = {}
 FUZZ_FRAMES = 20_000          # datagrams per port during the fuzzed flight
 GCS_SYSID = 255               # the sysid fly()'s ground station (gcs_tools/connection.py) commands from
 
@@ -281,7 +292,7 @@ def _expected_at_the_gcs_port(gcs) -> dict:
     return {"frames": parser.stats.as_dict(), "decoded": decoded, "undecodable": undecodable, "refused": refused}
 
 
-def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference):
+def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference, shared_flight):
     """S5 on the paper's first helix (42 s) with the allowed-GCS list set, while 20 000 fuzzed datagrams
     (quav_wire/fuzz.py: every common message with extreme fields, HIL forgeries with the vehicle's own ids,
     INJECT_FAILURE, bit flips, truncations, random bytes) go to each of the GCS port and both ends of the HIL
@@ -337,16 +348,13 @@ def test_fuzzed_lockstep_flight_equals_the_clean_one(tmp_path, offline_reference
     assert sum(link["refused_not_allowed"].values()) == want["refused"] > 500
     assert fz.counts["inject_failure"] > 0 and link["refused_not_allowed"].get("COMMAND_LONG", 0) > 0
     # lockstep: the fuzzed flight is the clean one
-    key = ("S5", "zenoh", str(SHORT))
-    if key not in _CLEAN_FLIGHTS:
-        status, clean = fly(SitlOptions(scenario="S5", transport="zenoh", out=str(tmp_path / "clean"), free_ports=True,
-                                        quiet=True, profile="paper", mission=str(SHORT)))
-        assert status == 0
-        _CLEAN_FLIGHTS[key] = clean
+    # the clean twin: test_lockstep_flight_matches_the_in_process_run[S5-zenoh-short]'s flight, flown once
+    clean = shared_flight("S5-zenoh-short", lambda out: _clean_flight(*CLEAN_TWIN, out))[0]
+    assert clean["status"] == 0 and clean["summary"]["completed"]
     print(f"[fuzzed S5] {FUZZ_FRAMES} datagrams per port in {s['wall_s']:.1f} s of flight wall time; kernel drops "
           f"{drops}; plant foreign_source {plant['dropped']['foreign_source']}, autopilot hil foreign "
           f"{ap['hil_link']['foreign']}; GCS: {got['frames']} frames ({ground} the ground station's), bad_crc "
           f"{got['bad_crc']}, truncated {got['truncated']}, unknown {got['unknown_msgid']}, undecodable "
           f"{ep['undecodable']}, refused {sum(link['refused_not_allowed'].values())}, not_for_us {link['not_for_us']}")
-    assert _printed_peaks(s) == _printed_peaks(_CLEAN_FLIGHTS[key])
+    assert _printed_peaks(s) == _printed_peaks(clean["summary"])
     assert_close_to_offline(s, offline_reference("S5", SHORT))
