@@ -16,7 +16,7 @@ Every datagram is one of these kinds (`KINDS`), drawn with fixed weights:
 * ``allowed``: the same from the allowed GCS's system id, but only of messages outside `ORDERS`,
   the explicit list of what may legitimately change the flight (commands, mode, mission / fence /
   rally protocol, parameter writes, setpoints, home and origin, the link-loss failsafe's HEARTBEAT,
-  signing set-up, injected GPS / RTCM / HIL input, files and logs);
+  signing set-up, injected GPS / RTCM / HIL input, files and logs; `NEVER`: none);
 * ``hil``: a HIL message (`HIL_MESSAGES`: what either end of the HIL link reads, and neighbours) with
   extreme fields, from the vehicle's own sysid and the plant's or autopilot's compid (what a stranger
   on the HIL link would forge) or from a foreign sysid;
@@ -56,9 +56,10 @@ ORDERS = frozenset({
     "OPTICAL_FLOW_RAD",
 }) | {n for n in (m.msgname for m in _common.mavlink_map.values())
       if n.startswith(("MISSION_", "HIL_", "SET_", "GIMBAL_", "CAMERA_", "PARAM_EXT_", "DEBUG"))}
-#: not sent at all in flight: SETUP_SIGNING from anyone could provision a key while none is set
-#: (MAVLink signing's bootstrap), which would then, correctly, shut the unsigned ground station out
-NEVER = frozenset({"SETUP_SIGNING"})
+#: never sent. (SETUP_SIGNING goes from foreign ids only, as an order: with the allowed-GCS list set the
+#: vehicle refuses it, quav_autopilot/link/gcs.py; without the list it would provision a key, and then,
+#: correctly, shut the unsigned ground station out: set the list when fuzzing a vehicle.)
+NEVER: frozenset = frozenset()
 HIL_MESSAGES = ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION", "HIL_STATE", "ODOMETRY", "HIL_ACTUATOR_CONTROLS",
                 "HIL_CONTROLS", "HIL_RC_INPUTS_RAW", "HIL_OPTICAL_FLOW", "BATTERY_STATUS", "HEARTBEAT",
                 "COMMAND_LONG", "COMMAND_ACK", "STATUSTEXT", "TIMESYNC", "SYSTEM_TIME")

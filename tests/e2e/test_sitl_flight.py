@@ -289,6 +289,8 @@ def _expected_at_the_gcs_port(gcs) -> dict:
                 continue
             if authority.refuses(name, m, m.get_srcSystem()) is not None:
                 refused += 1
+            elif name == "SETUP_SIGNING" and not authority.may_command(m.get_srcSystem()):
+                refused += 1                # refused by the GCS link itself (quav_autopilot/link/gcs.py)
     return {"frames": parser.stats.as_dict(), "decoded": decoded, "undecodable": undecodable, "refused": refused}
 
 
