@@ -413,7 +413,9 @@ def test_mavsdk_calibrates_the_gyro_then_reads_and_sets_the_takeoff_and_rtl_alti
         assert all(r == CalibrationResult.NEXT for r, _ in answers[:-1]) and len(steps) >= 4, answers
         shown = [x for x in steps if x is not None]
         assert shown == sorted(shown) and shown[-1] >= 0.9, answers    # MAVSDK's progress is 0..1
-        assert any(t == "[cal] calibration done: gyro" for _, _, t in v.texts)
+        # our own watcher reads its socket only while pumped: MAVSDK may report SUCCESS before it has read
+        # the text that came with the final ack, so wait for it (vehicle time) rather than race it
+        assert v.wait(lambda: any(t == "[cal] calibration done: gyro" for _, _, t in v.texts), 1.0), v.texts
         offsets = [v.read_param(f"CAL_GYRO0_{a}OFF").value for a in "XYZ"]
         assert max(abs(x) for x in offsets) < 1e-3, offsets      # the default plant's gyro has no bias
         # ---- and its IMU as MAVSDK reads it (HIGHRES_IMU, off until MAVSDK asks for a rate)
