@@ -1,18 +1,15 @@
 """An ODOMETRY position jump (estimation/position_gate.py, FS_ODOM_GATE): the gate as pure numbers, then
 the autopilot fed ODOMETRY frames whose position jumps or turns to random values while it hovers. Times
 are simulated; nothing reads a clock."""
-import dataclasses
 import math
 import random
 
 import pytest
 
-from quav_autopilot.config import autopilot_config
-from quav_autopilot.control.config import controller_config
 from quav_autopilot.estimation.position_gate import A_MAX, PositionGate
 from quav_autopilot.runtime.supervisor import Mode
 
-DT = 1e-3
+from odometry_flight import DT, odometry_flight
 
 
 def test_fast_and_hard_manoeuvres_pass():
@@ -59,27 +56,11 @@ def test_random_positions_are_never_taken_however_long_they_last():
 # ---------------------------------------------------------------------------------------- in the autopilot
 
 def flight(gate_m, bad=None, seconds=1.0):
-    """The autopilot fed HIL_SENSOR + ODOMETRY at 1 kHz, hovering 2 m up, armed in HOLD at 0.2 s;
-    bad(t) -> a position replacing the true one (None: the true one). The failsafe events, the autopilot."""
-    from quav_autopilot.app import Autopilot
-    from quav_wire import Encoder
-    cfg = autopilot_config()
-    cfg = dataclasses.replace(cfg, failsafe={**cfg.failsafe, "odom_gate_m": gate_m})
-    ap = Autopilot(cfg, controller_config())
-    enc = Encoder(1, 200)
-    events = []
-    for k in range(1, int(seconds / DT) + 1):
-        t = k * DT
-        p = (bad(t) if bad is not None else None) or (0.0, 0.0, -2.0)
-        d = enc.hil_sensor(k * 1000, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 960.0, 0.0, 490.0, 25.0,
-                           0x1FFF, 0)
-        d += enc.odometry(k * 1000, 1, 1, *p, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        assert ap.on_hil(d) is not None
-        ap.after_step(ap.clock.now)
-        if k == 200:
-            assert ap.supervisor.arm(ap.clock.now, ap.state)[0] == 0 and ap.supervisor.mode == Mode.HOLD
-        events += [e.value for e in ap.vehicle.take_events() if e.kind == "failsafe"]
-    return events, ap
+    """Hovering 2 m up, armed in HOLD at 0.2 s (odometry_flight.py); bad(t) -> a position replacing the
+    true one (None: the true one). The failsafe events and the autopilot."""
+    def sample(t):
+        return (bad(t) if bad is not None else None) or (0.0, 0.0, -2.0), (0.0, 0.0, 0.0)
+    return odometry_flight({"odom_gate_m": gate_m}, sample, seconds)
 
 
 def _garbage(t0):

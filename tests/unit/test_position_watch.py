@@ -1,17 +1,13 @@
 """A frozen ODOMETRY position (estimation/position_watch.py, FS_ODOM_STALE_T) as a lost state source: the
 watch as pure numbers, then the autopilot fed ODOMETRY frames whose position stops while the velocity
 does not. Times are simulated; nothing reads a clock."""
-import dataclasses
-
 import numpy as np
 import pytest
 
-from quav_autopilot.config import autopilot_config
-from quav_autopilot.control.config import controller_config
 from quav_autopilot.estimation.position_watch import MOVED_M, FrozenPosition
 from quav_autopilot.runtime.supervisor import Mode
 
-DT = 1e-3
+from odometry_flight import DT, odometry_flight
 
 
 def f32(*xs):
@@ -57,33 +53,18 @@ def test_a_slow_vehicle_is_judged_when_the_velocity_has_moved_it_more_than_moved
 # ---------------------------------------------------------------------------------------- in the autopilot
 
 def flight(stale_t, stuck_from=None, seconds=1.5):
-    """The autopilot fed HIL_SENSOR + ODOMETRY at 1 kHz: hovering 2 m up, armed in HOLD at 0.2 s, the
-    vehicle moving at 0.5 m/s along x from 0.5 s on; from `stuck_from` the position stays where it was
-    (the plant's sensor_stuck on odometry), the velocity goes on. The failsafe events and the autopilot."""
-    from quav_autopilot.app import Autopilot
-    from quav_wire import Encoder
-    cfg = autopilot_config()
-    cfg = dataclasses.replace(cfg, failsafe={**cfg.failsafe, "odom_stale_t": stale_t})
-    ap = Autopilot(cfg, controller_config())
-    enc = Encoder(1, 200)
-    stuck = None
-    events = []
-    for k in range(1, int(seconds / DT) + 1):
-        t = k * DT
-        vx = 0.5 if t >= 0.5 else 0.0
+    """Hovering 2 m up, armed in HOLD at 0.2 s (odometry_flight.py), the vehicle moving at 0.5 m/s along x
+    from 0.5 s on; from `stuck_from` the position stays where it was (the plant's sensor_stuck on
+    odometry), the velocity goes on. The failsafe events and the autopilot."""
+    stuck = []
+
+    def sample(t):
         x = 0.5 * max(0.0, t - 0.5)
         if stuck_from is not None and t >= stuck_from:
-            stuck = stuck or x
-            x = stuck
-        d = enc.hil_sensor(k * 1000, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 960.0, 0.0, 490.0, 25.0,
-                           0x1FFF, 0)
-        d += enc.odometry(k * 1000, 1, 1, x, 0.0, -2.0, (1.0, 0.0, 0.0, 0.0), vx, 0.0, 0.0, 0.0, 0.0, 0.0)
-        assert ap.on_hil(d) is not None
-        ap.after_step(ap.clock.now)
-        if k == 200:
-            assert ap.supervisor.arm(ap.clock.now, ap.state)[0] == 0 and ap.supervisor.mode == Mode.HOLD
-        events += [e.value for e in ap.vehicle.take_events() if e.kind == "failsafe"]
-    return events, ap
+            stuck[:] = stuck or [x]
+            x = stuck[0]
+        return (x, 0.0, -2.0), (0.5 if t >= 0.5 else 0.0, 0.0, 0.0)
+    return odometry_flight({"odom_stale_t": stale_t}, sample, seconds)
 
 
 def test_a_frozen_odometry_position_in_flight_is_a_lost_state_source_and_the_descent_follows():
