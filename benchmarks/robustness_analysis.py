@@ -129,7 +129,8 @@ class Lateral:
         self.sign = -1.0 if axis == "x" else 1.0               # x'' = -g theta, y'' = +g phi
         self.inertia = cfg.inertia[self.j]
         self.fb = cfg.estimator_feedback
-        self.c0 = cfg.estimator_coefficients[0]
+        self.c0 = cfg.estimator_coefficients[0]                 # torque channel
+        self.c0f = self.c0 * cfg.estimator_force_scale          # force channel
         if len(cfg.estimator_coefficients) != 1:
             raise ValueError("only first-order estimators are modelled")
         self.ref = RefModel(cfg, self.j)
@@ -149,10 +150,10 @@ class Lateral:
         s = {**dict.fromkeys(self._all, 0.0), **s}
         x, v, th, q = s["x"], s["v"], s["th"], s["q"]
         # estimator: close the interval since the last sample, then the new estimate
-        c0 = self.c0
+        c0, c0f = self.c0, self.c0f
         s["If"] += dt * (s["fprev"] + 0.5 * (self.sign * m * g * s["thprev"] + self.sign * m * g * th))
         s["J"] += dt * (s["tprev"] + s["tcprev"])
-        f_hat = c0 * (m * v - s["If"])
+        f_hat = c0f * (m * v - s["If"])
         t_hat = c0 * (self.inertia * q - s["J"])
         f_fb, t_fb = (f_hat, t_hat) if self.fb else (0.0, 0.0)
         # outer ISMC (eq. 26-30) and the attitude that realises mu (small angle)
@@ -184,7 +185,7 @@ class Vertical:
 
     def __init__(self, cfg, cut: str | None):
         self.cfg, self.cut, self.dt, self.m = cfg, cut, cfg.dt, cfg.mass
-        self.fb, self.c0 = cfg.estimator_feedback, cfg.estimator_coefficients[0]
+        self.fb, self.c0 = cfg.estimator_feedback, cfg.estimator_coefficients[0] * cfg.estimator_force_scale
         self.pa, self.pb = _zoh(np.array([[0, 1], [0, 0.0]]), np.array([[0, 0], [-1 / self.m, 1 / self.m]]), self.dt)
         self.states = ["z", "v", "iz", "If", "fprev", "uprev"]
 

@@ -43,7 +43,7 @@ class FlightController:
         self._shaped = cfg.filter_kind == "shaped"
         self._ff = cfg.filter_kind == "feedforward"
         self.estimator = WrenchEstimator(cfg.mass, cfg.inertia, cfg.g, dt, cfg.estimator_coefficients,
-                                         cfg.torque_model)
+                                         cfg.torque_model, cfg.estimator_force_scale)
         self.mixer = Mixer(cfg.c_t, cfg.c_q, cfg.arm, cfg.omega_min, cfg.omega_max)
         self.feedback = cfg.estimator_feedback
         self.reset()

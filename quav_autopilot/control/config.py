@@ -61,6 +61,8 @@ SCHEMA = {
     },
     "estimator": {
         "coefficients": Field("floats", default=(100.0,), lo=1e-9, hi=1e12, doc="c0..c_{r-1}"),
+        "force_scale": Field("float", default=1.0, lo=0.01, hi=100.0,
+                             doc="the force channel's filter is G(s/k): its poles k times the torque's"),
         "feedback": Field("bool", default=False),
         "torque_model": Field("str", default="corrected", choices=("corrected", "paper")),
     },
@@ -100,6 +102,7 @@ class ControllerConfig:
     filter_max_acc: float
     filter_authority: float
     estimator_coefficients: tuple[float, ...]
+    estimator_force_scale: float
     estimator_feedback: bool
     torque_model: str
     omega_min: float
@@ -139,7 +142,7 @@ def controller_config(data: Mapping[str, Any] | None = None, source: str = "cont
         filter_kind=c["reference_filter"]["kind"], filter_omega_n=c["reference_filter"]["omega_n"],
         filter_zeta=c["reference_filter"]["zeta"], filter_max_rate=c["reference_filter"]["max_rate"],
         filter_max_acc=c["reference_filter"]["max_acc"], filter_authority=c["reference_filter"]["authority"],
-        estimator_coefficients=c["estimator"]["coefficients"],
+        estimator_coefficients=c["estimator"]["coefficients"], estimator_force_scale=c["estimator"]["force_scale"],
         estimator_feedback=c["estimator"]["feedback"], torque_model=c["estimator"]["torque_model"],
         omega_min=c["mixer"]["omega_min"], omega_max=c["mixer"]["omega_max"],
         max_tilt=c["outer"]["max_tilt"], max_feedback_acc=c["outer"]["max_feedback_acc"], anti_windup=c["mixer"]["anti_windup"], raw=raw,

@@ -5,6 +5,12 @@ Its model rate is  q_dot = w + [m g e3 - u_T R e3;  (Mdot - C) eta_dot + Q^T tau
 gamma_1 = K_1 (q - q(0) - int(w_hat + model rate)),  gamma_i = K_i int(gamma_{i-1} - w_hat),  w_hat = gamma_r,
 so w_hat = G(s) w with G(s) = c0 / (s^r + c_{r-1} s^{r-1} + ... + c0) and prod_{i>j} K_i = c_j.
 
+The force channel may run faster than the torque channel: with force_scale k its filter is G(s/k) (every
+K_i times k, so its poles are k times the torque's; order 1: c0 k). The force reaches the position through
+the collective alone, while the torque acts through the attitude loop and sets the tightest delay margin
+(docs/robustness.md), so a rotor loss's thrust drop can be carried faster without cutting that margin.
+The mass estimate, filtered like f_hat, uses the force channel's gains.
+
 torque_model "corrected" uses (Mdot - C) eta_dot = Qdot^T I omega - Q^T (omega x I omega), which holds for
 the paper's C. The paper's own form, C^T eta_dot (= Qdot^T I omega), assumes Mdot = C + C^T, which is false
 for this C and biases tau_hat by -Q^T (omega x I omega); it is kept as torque_model "paper".
@@ -34,15 +40,18 @@ def chain_gains(coefficients: tuple[float, ...]) -> tuple[float, ...]:
 class WrenchEstimator:
     """Estimates [f_e (world NED, N); tau_e (generalised Euler coordinates, N m)] and the vehicle mass."""
 
-    __slots__ = ("mass", "inertia", "g", "dt", "gains", "corrected", "_integral", "_stages", "_q0",
+    __slots__ = ("mass", "inertia", "g", "dt", "gains", "force_gains", "corrected", "_integral", "_stages", "_q0",
                  "_pending", "_opened", "_chain", "_t", "_span", "_eta", "_vel_prev", "_mass_started", "_mass_den", "f_hat", "tau_hat", "mass_hat")
 
     def __init__(self, mass: float, inertia: Vec3, g: float, dt: float, coefficients: tuple[float, ...],
-                 torque_model: str = "corrected"):
+                 torque_model: str = "corrected", force_scale: float = 1.0):
         if torque_model not in ("corrected", "paper"):
             raise ValueError(f"unknown torque_model {torque_model!r}")
+        if not force_scale > 0.0:
+            raise ValueError("estimator force_scale must be positive")
         self.mass, self.inertia, self.g, self.dt = mass, inertia, g, dt
         self.gains = chain_gains(tuple(coefficients))
+        self.force_gains = tuple(force_scale * k for k in self.gains)
         self.corrected = torque_model == "corrected"
         self.reset()
 
@@ -122,13 +131,14 @@ class WrenchEstimator:
                 for i in range(6):
                     stage[i] += dt * (src[i] - w_prev[i])
             self._opened = None
-        k = self.gains
+        k, kf = self.gains, self.force_gains
         q0 = self._q0
-        k1 = k[0]
-        gamma = [k1 * (q[i] - q0[i] - integral[i]) for i in range(6)]
+        k1, kf1 = k[0], kf[0]
+        gamma = [(kf1 if i < 3 else k1) * (q[i] - q0[i] - integral[i]) for i in range(6)]
         chain = [gamma]
         for j, stage in enumerate(self._stages):
-            gamma = [k[j + 1] * x for x in stage]
+            a, b = kf[j + 1], k[j + 1]
+            gamma = [a * stage[0], a * stage[1], a * stage[2], b * stage[3], b * stage[4], b * stage[5]]
             chain.append(gamma)
         self._chain = chain
         self.f_hat = (gamma[0], gamma[1], gamma[2])
@@ -155,7 +165,7 @@ class WrenchEstimator:
         if not self._mass_started:
             self._mass_started = True
             den[:] = [x] * len(den)
-        k, dt = self.gains, self._span
+        k, dt = self.force_gains, self._span
         # the same chain as the estimator, applied to a scalar: y_1' = K_1 (x - y_r), y_i' = K_i (y_{i-1} - y_r)
         y_r = den[-1]
         prev = x

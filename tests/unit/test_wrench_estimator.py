@@ -46,6 +46,22 @@ def test_first_order_step_response_has_time_constant_one_over_c0():
         assert abs(f[0]) < 1e-12 and abs(f[1]) < 1e-12
 
 
+@pytest.mark.parametrize("coefficients", [(50.0,), (900.0, 42.0)])
+def test_force_scale_speeds_up_the_force_channel_only(coefficients):
+    """force_scale k: the force channel responds as G(s/k) (k times faster), the torque channel as G(s)."""
+    dt, k, n = 1e-4, 2.0, 1201
+    base = hold_against(WrenchEstimator(M, INERTIA, G, dt, coefficients), 2.0, (0.05, -0.03, 0.02), 2 * n)
+    fast = hold_against(WrenchEstimator(M, INERTIA, G, dt, coefficients, force_scale=k), 2.0,
+                        (0.05, -0.03, 0.02), n)
+    for i in range(0, n, 2):
+        # G(s/k): the response at t is the base response at k t (same discretisation, to its error)
+        assert fast[i][0][2] == pytest.approx(base[int(k * i)][0][2], abs=2e-2)
+    assert [o[1] for o in fast] == [o[1] for o in base[:n]]         # torque: the same filter, bit for bit
+    assert fast[100][0][2] > base[100][0][2] + 0.1                   # and the force is really faster
+    with pytest.raises(ValueError):
+        WrenchEstimator(M, INERTIA, G, dt, coefficients, force_scale=0.0)
+
+
 def test_second_order_step_response():
     dt, wn, zeta = 1e-4, 60.0, 0.7
     est = WrenchEstimator(M, INERTIA, G, dt, (wn * wn, 2.0 * zeta * wn))
