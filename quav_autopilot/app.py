@@ -36,7 +36,7 @@ from .runtime.calibration import CalibrationService
 from .runtime.clock import MonotonicClock, SampleClockSync, SimClock
 from .runtime.failsafe import FailsafeConfig, Failsafes, imu_sample
 from .runtime.failure_injection import FailureInjection
-from .runtime.jitter import HoldStretches, Jitter
+from .runtime.jitter import Backlog, HoldStretches, Jitter
 from .runtime.rate_group import RateGroup
 from .runtime.rotor_fdi import ACTIONS as FDI_ACTIONS, FdiConfig, RotorFdi
 from .runtime.supervisor import Landed, Mode, Supervisor, SupervisorConfig
@@ -69,6 +69,7 @@ class Autopilot:
         self.new_state = False
         self.sync = SampleClockSync()
         self.jitter = Jitter()
+        self.backlog = Backlog()           # real time: states passed over for a newer one (runner.py)
         # TCP is a byte stream; frames are decoded here, only those the step uses (once each); the
         # plant's answers to forwarded commands (COMMAND_ACK, STATUSTEXT) are CRC-checked as well
         self.parser = FrameParser(stream=cfg.transport == "tcp", decode=False, extra_messages=_CMD_MESSAGES)
@@ -378,6 +379,12 @@ class Autopilot:
             self.running_control = True
             if self.fdi is not None:
                 self.fdi.restart()
+            if not self.cfg.lockstep:
+                self.controller.set_span(1)
+        elif not self.cfg.lockstep:
+            # the periods since the state the cascade last ran on (more than one when the runner passed
+            # states over, or after a hold); lockstep steps are one period apart by construction
+            self.controller.set_span(round((s.t - self._ctrl_state_t) / self.controller.cfg.dt))
         self._ctrl_state_t = s.t
         self.holds.stepped()
         try:
@@ -656,6 +663,7 @@ class Autopilot:
             "control_runs": self.control_group.runs,
             "control_skipped": self.control_group.skipped,
             "jitter": self.jitter.as_dict() if not self.cfg.lockstep else None,
+            "backlog": self.backlog.as_dict() if not self.cfg.lockstep else None,
             "params": self.param_service.stats(),
             "calibration": dict(self.calibration.results),
             "failure_injection": dict(self.failure.counts),

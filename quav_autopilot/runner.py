@@ -10,6 +10,7 @@ from .app import GCS_PERIOD_US, Autopilot
 from .gcs_endpoint import GcsEndpoint
 
 EXIT_OK, EXIT_SILENT = RunOutcome.STOPPED.code, RunOutcome.TIMEOUT.code   # stopped by a signal; plant silent
+DRAIN_MAX = 64      # real time: datagrams already waiting that are taken before one control step, at most
 
 # The loops never die on one message: an exception out of on_hil, the GCS side's handle/tick or an encode
 # is counted (Autopilot.loop_errors, by where), logged as an /autopilot/events "loop_error" record (the
@@ -112,7 +113,15 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
     stale). Time is the state's own (the plant's stamp mapped onto our clock, see SampleClockSync) and,
     between states, the last state's time plus the time since it arrived: a plant that slipped behind
     after a stall does not make the reference or the staleness checks jump. Telemetry and the GCS side
-    run on the same time."""
+    run on the same time.
+
+    The newest state wins (as a uORB subscriber reads only the latest sample): datagrams already
+    waiting when one arrives (the host held us back) are all taken into the state first, and the control
+    step runs once, on the newest. Run once per queued sample instead, the loop falls behind for good
+    whenever the host gives it a little less than one control period per sample, and the delay it
+    adds grows until the attitude loop's margin (about 19 ms) is gone: a free-running flight on a busy
+    host was lost that way, its autopilot reading samples 22 -> 56 ms old within 0.5 s. The states
+    passed over are counted (`Autopilot.backlog`)."""
     clock = ap.clock_rt
     last_ctrl_us = clock.now_us
     state_t = None          # (state time [s], our clock at its arrival [us]) of the newest state
@@ -133,6 +142,16 @@ def run_realtime(ap: Autopilot, hil, ep: GcsEndpoint, stop: Stop, silence_s: flo
             if _on_hil_guarded(ap, data, now_us)[1] or not ap.new_state:
                 continue
             state_t, state_us = ap.state.t, now_us
+            for _ in range(DRAIN_MAX):
+                more = hil.recv(0.0)
+                if more is None:
+                    break
+                now_us = clock.now_us
+                if not _on_hil_guarded(ap, more, now_us)[1] and ap.new_state:
+                    ap.backlog.passed_over()
+                    state_t, state_us = ap.state.t, now_us
+            ap.backlog.drained()
+            now_us = clock.now_us
         elif time.monotonic() - last_data > silence_s:
             log(f"autopilot: no HIL data from the plant for {silence_s:.1f} s; stopping")
             return EXIT_SILENT

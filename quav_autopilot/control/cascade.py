@@ -46,7 +46,26 @@ class FlightController:
                                          cfg.torque_model, cfg.estimator_force_scale)
         self.mixer = Mixer(cfg.c_t, cfg.c_q, cfg.arm, cfg.omega_min, cfg.omega_max)
         self.feedback = cfg.estimator_feedback
+        self.span = 1
         self.reset()
+
+    #: the most control periods one step is let to cover (a longer gap is flown slowed down; the state-loss
+    #: failsafe acts at FS_STATE_TO, 0.1 s by default)
+    MAX_SPAN = 100
+
+    def set_span(self, periods: int) -> None:
+        """How many control periods the next steps cover (real time: the states of the periods in between
+        were passed over, quav_autopilot/runner.py). The integrals and the reference advance by that
+        much; the estimator takes each interval's real length from the states' own times. 1 is the
+        fixed-rate cascade, arithmetic unchanged."""
+        k = max(1, min(self.MAX_SPAN, int(periods)))
+        if k == self.span:
+            return
+        self.span = k
+        dt = k * self.cfg.dt
+        self.outer.dt = dt * self.cfg.outer_divider
+        self.inner.dt = dt
+        self.filter.set_dt(dt)
 
     def retune(self, cfg: ControllerConfig) -> None:
         """Take cfg's live-tunable values (ISMC gains, the estimator feedback switch, the reference

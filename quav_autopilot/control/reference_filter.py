@@ -15,6 +15,8 @@ second derivatives cannot come from the planner. Three documented choices:
 """
 from __future__ import annotations
 
+from math import ceil
+
 
 def _expm2(a11: float, a12: float, a21: float, a22: float) -> tuple[float, float, float, float]:
     """exp of a 2x2 matrix by scaling and squaring of a Taylor series (used once, at set-up)."""
@@ -66,6 +68,12 @@ class AttitudeReferenceFilter:
         g2 = p12 * wn2
         self._gam = (g1, g2)
         self.reset()
+
+    def set_dt(self, dt: float) -> None:
+        """The step the next updates cover (the discretisation is taken again; the state is kept)."""
+        started, state, clipped = self._started, self._state, self.clipped
+        self.__init__(self.kind, dt, self.wn, self.zeta, self.max_rate, self.max_acc)
+        self._started, self._state, self.clipped = started, state, clipped
 
     def reset(self) -> None:
         self._started = False
@@ -140,6 +148,10 @@ class FeedforwardAttitudeReference:
         self.residual = AttitudeReferenceFilter("filter", dt, omega_n, zeta)
         self.reset()
 
+    def set_dt(self, dt: float) -> None:
+        self.dt = dt
+        self.residual.set_dt(dt)
+
     def reset(self) -> None:
         self.residual.reset()
         self._prev_rate = (0.0, 0.0)
@@ -176,17 +188,26 @@ class ShapedAttitudeReference:
     """
 
     __slots__ = ("dt", "wn", "k", "k2", "max_rate", "acc", "_y", "_v", "_started", "limiting", "clipped",
-                 "mass", "g", "_ff_rate")
+                 "mass", "g", "_ff_rate", "_dt0", "_sub", "_h")
 
     def __init__(self, dt: float, omega_n: float, max_rate: float, max_acc: tuple[float, float],
                  mass: float = 1.0, g: float = 9.81):
         self.dt, self.wn = dt, omega_n
+        self._dt0, self._sub, self._h = dt, 1, dt
         self.mass, self.g = mass, g
         self.k, self.k2 = 0.5 * omega_n, 2.0 * omega_n
         self.max_rate = max_rate
         self.acc = max_acc
         self.clipped = 0
         self.reset()
+
+    def set_dt(self, dt: float) -> None:
+        """The step the next updates cover. A step longer than the one built for is integrated in
+        sub-steps no longer than that one or 0.3 / (2 omega_n), whichever is longer (the semi-implicit
+        step stays well damped)."""
+        self.dt = dt
+        n = 1 if dt <= self._dt0 else ceil(dt / max(self._dt0, 0.15 / self.wn) - 1e-9)
+        self._sub, self._h = n, dt / n
 
     def reset(self) -> None:
         self._y = [0.0, 0.0]
@@ -216,10 +237,29 @@ class ShapedAttitudeReference:
             a, limited = A, True
         elif a < -A:
             a, limited = -A, True
-        v += a * self.dt
-        y += v * self.dt
+        if self._sub == 1:
+            v += a * self.dt
+            y += v * self.dt
+        else:
+            return self._substeps(i, u, y, v, a, limited or e > lin or e < -lin)
         self._y[i], self._v[i] = y, v
         return y, v, a, limited or e > lin or e < -lin
+
+    def _substeps(self, i: int, u: float, y: float, v: float, a: float, limited: bool):
+        """_channel over a long step: its first sub-step from (y, v, a), the rest with the law
+        evaluated afresh (the same input u throughout)."""
+        h, n = self._h, self._sub
+        v += a * h
+        y += v * h
+        self._y[i], self._v[i], self._sub = y, v, 1
+        dt, self.dt = self.dt, h
+        try:
+            for _ in range(n - 1):
+                y, v, a, lim = self._channel(i, u)
+                limited = limited or lim
+        finally:
+            self._sub, self.dt = n, dt
+        return y, v, a, limited
 
     def update(self, phi_d: float, theta_d: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
         """Shape (phi_d, theta_d) as a whole."""

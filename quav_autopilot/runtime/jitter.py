@@ -68,3 +68,31 @@ class HoldStretches:
 
     def as_dict(self) -> dict:
         return {"over_10ms": self.over_10ms, "over_30ms": self.over_30ms, "longest_s": round(self.longest_s, 6)}
+
+
+class Backlog:
+    """States the real-time loop passed over: each arrived while an older one was still waiting in the
+    socket, so the control step ran once, on the newest (quav_autopilot/runner.py). Counts the states
+    passed over, the bursts that had any, and the most in one burst."""
+
+    __slots__ = ("passed", "bursts", "deepest", "_run")
+
+    def __init__(self):
+        self.passed = 0
+        self.bursts = 0
+        self.deepest = 0
+        self._run = 0
+
+    def passed_over(self) -> None:
+        self._run += 1
+
+    def drained(self) -> None:
+        n, self._run = self._run, 0
+        if n:
+            self.passed += n
+            self.bursts += 1
+            if n > self.deepest:
+                self.deepest = n
+
+    def as_dict(self) -> dict:
+        return {"passed_over": self.passed, "bursts": self.bursts, "deepest": self.deepest}

@@ -8,7 +8,9 @@ machine pauses them:
 - the plant paused 40 ms: no samples meanwhile; afterwards its clock re-bases (simulated time slips
   40 ms behind the host's), as quav_sitl_plant.runner does after a stall;
 - the autopilot paused 40 ms: the plant flies on with the last command and the autopilot finds the
-  40 samples queued when it resumes.
+  40 samples queued when it resumes;
+- a slow host: for a while each control step costs the autopilot more than one sample period of host
+  time (a busy machine's share of the CPU), while the plant keeps its pace.
 
 A clean twin flies the same mission. No sockets, no wall clock: the same result every run.
 """
@@ -50,7 +52,8 @@ class HostClock:
 class World:
     """The plant process and the host's scheduler, as the autopilot's HIL link sees them."""
 
-    def __init__(self, ap: Autopilot, clock: HostClock, stop: Stop, items, stalls: dict[int, str]):
+    def __init__(self, ap: Autopilot, clock: HostClock, stop: Stop, items, stalls: dict[int, str],
+                 slow: tuple[int, int, int, int] | None = None):
         sc = load_scenario("S5")
         vehicle = load_vehicle(inertia=INERTIA, overrides=sc.vehicle_overrides())
         self.plant = Plant(vehicle, STEP_US * 1e-6, position=PAPER_START, held=True, wrench=sc.wrench)
@@ -61,6 +64,21 @@ class World:
         self.queue: list[bytes] = []     # samples waiting in the autopilot's socket
         self.started = False
         self.slipped_us = 0
+        # (from [us], to [us], control step [us], datagram [us]): host time the autopilot's work costs
+        self.slow = slow
+        self._owed_us = 0
+        self.oldest_used_us = 0          # the oldest sample a command was computed from, by its age [us]
+        self._newest_taken_us = 0
+
+    def _cost(self, which: int) -> int:
+        sl = self.slow
+        return sl[which] if sl is not None and sl[0] <= self.clock.now_us < sl[1] else 0
+
+    def _catch_up(self) -> None:
+        """The plant keeps its pace while we work: every sample due by now is sent (and queued) with the
+        command it had, before a command computed later can reach it."""
+        while self.next_us + LATENCY_US <= self.clock.now_us:
+            self.queue.append(self._produce())
 
     def _produce(self) -> bytes:
         if self.next_us > 0:
@@ -69,7 +87,13 @@ class World:
         return self.hil.sample()
 
     def recv(self, timeout_s: float):
+        if self._owed_us:
+            self.clock.now_us += self._owed_us
+            self._owed_us = 0
+            self._catch_up()
         if self.queue:
+            self._owed_us = self._cost(3)
+            self._newest_taken_us = self.next_us - STEP_US
             return self.queue.pop(0)
         deadline = self.clock.now_us + int(timeout_s * 1e6)
         due = self.next_us + LATENCY_US
@@ -90,11 +114,23 @@ class World:
             return None
         self.clock.now_us = max(self.clock.now_us, due)
         data = self._produce()
+        self._owed_us = self._cost(3)
         self._script()
         return data
 
     def send(self, data: bytes) -> None:
+        cost = self._cost(2)
+        if cost:
+            self.clock.now_us += cost
+            self._catch_up()
+            # the command acts from the plant's next step: how old the newest sample it has seen is then
+            age = self.next_us - STEP_US - self._newest_sample_seen()
+            self.oldest_used_us = max(self.oldest_used_us, age)
         self.hil.feed(data, "autopilot", None)
+
+    def _newest_sample_seen(self) -> int:
+        """Host time of the newest sample the autopilot has taken (those still queued it has not)."""
+        return self.next_us - STEP_US * (len(self.queue) + 1)
 
     def _script(self) -> None:
         """Arm and start the mission once the state is up; stop when it ends."""
@@ -122,7 +158,7 @@ class NoGcs:
         pass
 
 
-def fly(stalls: dict[int, str]):
+def fly(stalls: dict[int, str], slow: tuple[int, int, int, int] | None = None):
     cfg = dataclasses.replace(autopilot_config(), lockstep=False)
     sc = load_scenario("S5")
     ctrl = controller_config(overrides={"model.inertia": INERTIA, **sc.autopilot, **load_profile("robust")})
@@ -133,7 +169,7 @@ def fly(stalls: dict[int, str]):
     stop = Stop()
     # the paper's first helix at twice its speed (20 s of motion) and 1 s of hold
     first = dataclasses.replace(mission_items("paper")[0], param1=20.0, param2=1.0)
-    world = World(ap, clock, stop, [first], stalls)
+    world = World(ap, clock, stop, [first], stalls, slow)
     assert run_realtime(ap, world, NoGcs(), stop, silence_s=1e9, log=lambda *_: None) == 0
     assert world.started and ap.supervisor.mission_done
     return ap, world
@@ -179,3 +215,20 @@ def test_stalls_of_either_process_leave_the_flight_on_its_path(clean):
             assert ours <= theirs + extra, (key, s["after_2s_peak"], base["after_2s_peak"])
     assert max(s["rms"]["pos"]) < 5 * max(base["rms"]["pos"]) + 2e-5
     assert math.isfinite(sum(s["final"]["f_e"]))
+
+
+def test_a_slow_host_does_not_pile_up_delay(clean):
+    """For 4 s each control step costs 1.3 control periods of host time (a datagram 40 us) while the
+    plant keeps its pace. The loop takes the samples that piled up meanwhile and runs the cascade once, on
+    the newest, so what it acts on stays a few periods old. Run once per queued sample (the loop before
+    runner.DRAIN_MAX), the delay grew by 0.3 ms every period: 1.2 s by the end, the vehicle lost."""
+    ap, world = fly({}, slow=(3_000_000, 7_000_000, 1300, 40))
+    s, base = ap.mission_summary(), clean[0].mission_summary()
+    assert world.oldest_used_us <= 3 * STEP_US, world.oldest_used_us
+    b = ap.backlog.as_dict()
+    # about 0.3 extra samples per control step over 4000 periods, never more than 2 at a time
+    assert 800 <= b["passed_over"] <= 1500 and b["deepest"] <= 2, b
+    assert s["duration_s"] == pytest.approx(21.0, abs=0.01)
+    for key, extra in (("pos", 1e-3), ("att", 5e-3)):
+        for ours, theirs in zip(s["after_2s_peak"][key], base["after_2s_peak"][key]):
+            assert ours <= theirs + extra, (key, s["after_2s_peak"], base["after_2s_peak"])
