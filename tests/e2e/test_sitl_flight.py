@@ -194,7 +194,8 @@ def test_free_running_at_real_time_flies_s5_stably_through_host_stalls(tmp_path)
     assert max(s["peak"]["pos"]) < 0.02
     assert max(s["rms"]["pos"]) < 2e-3
     assert s["final"]["f_e"][2] == pytest.approx(2.0, rel=0.02)
-    assert ap["jitter"]["samples"] > 1000 * m.duration * 2 / 3     # at 1 kHz, most periods of the mission timed
+    # at 1 kHz, most periods of the mission timed: each a control step, or a state passed over for a newer one
+    assert ap["jitter"]["samples"] + ap["backlog"]["passed_over"] > 1000 * m.duration * 2 / 3
 
 
 FUZZ_FRAMES = 20_000          # datagrams per port during the fuzzed flight
