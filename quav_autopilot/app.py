@@ -285,36 +285,19 @@ class Autopilot:
 
     def _take_state(self, rec, t: float) -> bool:
         """Validate and keep a state sample; False when it was refused (counted in source_stats)."""
-        if self.cfg.state_source == "odometry":
+        odometry = self.cfg.state_source == "odometry"
+        if odometry:
             s = from_odometry(rec, t, self.source_stats)
-            w, g = self.failsafe.odom, self.failsafe.gate
         else:
             s = from_ground_truth(rec, t, self._origin_lla(), self.source_stats)
-            w = g = None
         if s is None:
             return False
         if self.state is not None and s.t <= self.state.t:
             return False                      # a duplicate or reordered sample: nothing new
-        if g is not None:
-            # a position farther from its prediction than the vehicle can move (FS_ODOM_GATE): refused
-            was = g.refusing
-            if not g.update(s.t, s.p, s.v):
-                self.source_stats.jumped += 1
-                if not was:
-                    self.failsafe.odometry_jumped(s.t)
-                return False
-            if was:
-                self.failsafe.odometry_consistent(s.t)
-        if w is not None:
-            # a position that no longer moves while the velocity does (FS_ODOM_STALE_T): a lost source
-            was = w.frozen
-            if not w.update(s.t, s.p, s.v):
-                self.source_stats.frozen += 1
-                if not was:
-                    self.failsafe.odometry_frozen(s.t)
-                return False
-            if was:
-                self.failsafe.odometry_moving(s.t)
+        if odometry:
+            fs = self.failsafe
+            if fs.odometry_checks and not fs.odometry_usable(s, self.source_stats):
+                return False                  # a position jump (FS_ODOM_GATE), a frozen one (FS_ODOM_STALE_T)
         self.state = self.smoother(s) if self.smoother is not None else s
         return True
 

@@ -24,36 +24,41 @@ MOVED_M = 0.01      # m the velocity must have moved the vehicle while the posit
 class FrozenPosition:
     """See the module doc. timeout [s] > 0."""
 
-    __slots__ = ("timeout", "frozen", "since", "moved", "_p", "_t", "_dx", "_dy", "_dz")
+    __slots__ = ("timeout", "refusing", "since", "moved", "_p", "_t", "_dx", "_dy", "_dz")
 
     def __init__(self, timeout: float):
         if not timeout > 0.0:
             raise ValueError(f"frozen-position timeout must be > 0 s, got {timeout!r}")
         self.timeout = timeout
-        self.frozen = False         # the source's samples are refused
+        self.refusing = False       # the last sample was refused: the position is frozen
         self.since = 0.0            # time of the first sample with the current position
         self.moved = 0.0            # m the velocity moved the vehicle since then (updated when judged)
         self._p = None
         self._t = 0.0
         self._dx = self._dy = self._dz = 0.0
 
+    @property
+    def frozen(self) -> bool:
+        """The position is judged frozen: the source's samples are refused (`refusing`)."""
+        return self.refusing
+
     def update(self, t: float, p: tuple, v: tuple) -> bool:
         """A sample at t [s] with position p [m] and velocity v [m/s]: True when it may be used."""
         if p != self._p:                    # a new position: the source is alive
             self._p, self._t, self.since = p, t, t
             self._dx = self._dy = self._dz = 0.0
-            self.frozen = False
+            self.refusing = False
             return True
         dt = t - self._t
         self._t = t
         self._dx += v[0] * dt
         self._dy += v[1] * dt
         self._dz += v[2] * dt
-        if self.frozen:
+        if self.refusing:
             return False
         if t - self.since > self.timeout:
             self.moved = sqrt(self._dx * self._dx + self._dy * self._dy + self._dz * self._dz)
             if self.moved > MOVED_M:
-                self.frozen = True
+                self.refusing = True
                 return False
         return True

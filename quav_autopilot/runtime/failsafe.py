@@ -166,6 +166,18 @@ class BlindFlight:
         return False
 
 
+class OdometryCheck:
+    """One check of the ODOMETRY samples as `Failsafes.odometry_usable` runs it. `check` judges each sample
+    (`update(t, p, v) -> bool`, `refusing`: the last one was refused; estimation/position_gate.py,
+    estimation/position_watch.py); a refused sample is counted in the source stats' field `count`, the
+    first refusal of a run is told by `entry(t, check)`, the first sample taken again by `exit(t)`."""
+
+    __slots__ = ("check", "count", "entry", "exit")
+
+    def __init__(self, check, count: str, entry, exit_):
+        self.check, self.count, self.entry, self.exit = check, count, entry, exit_
+
+
 class Failsafes:
     """See the module doc. sup: the Supervisor acted through; g [m/s^2]."""
 
@@ -178,10 +190,12 @@ class Failsafes:
         self._active: str | None = None           # the failsafe whose action is in force (`active`)
         self.due = math.inf                       # tick() is owed from this time on
         self.on_takeover = None                   # called when a GCS takes the vehicle back from the descent
-        # the ODOMETRY position watch (FS_ODOM_STALE_T); the owner feeds it each sample (None: off)
-        self.odom: FrozenPosition | None = FrozenPosition(cfg.odom_stale_t) if cfg.odom_stale_t > 0 else None
-        # the ODOMETRY position gate (FS_ODOM_GATE); fed by the owner before the watch (None: off)
-        self.gate: PositionGate | None = PositionGate(cfg.odom_gate_m) if cfg.odom_gate_m > 0 else None
+        # the ODOMETRY checks (None: off): the position gate (FS_ODOM_GATE), the frozen-position watch
+        # (FS_ODOM_STALE_T); the owner runs those enabled on each sample (`odometry_usable`)
+        self.gate: OdometryCheck | None = None
+        self.odom: OdometryCheck | None = None
+        self.odometry_checks: tuple[OdometryCheck, ...] = ()
+        self._odometry(cfg)
 
     @property
     def active(self) -> str | None:
@@ -198,19 +212,26 @@ class Failsafes:
     def configure(self, cfg: FailsafeConfig) -> None:
         self.cfg = cfg
         self.gcs.timeout, self.gps.timeout = cfg.dl_loss_t, cfg.gps_timeout_s
-        if cfg.odom_stale_t <= 0:
-            self.odom = None
-        elif self.odom is None:
-            self.odom = FrozenPosition(cfg.odom_stale_t)
-        else:
-            self.odom.timeout = cfg.odom_stale_t
+        self._odometry(cfg)
+        self._due()
+
+    def _odometry(self, cfg: FailsafeConfig) -> None:
+        """The ODOMETRY checks cfg enables; one kept across a change of its limit keeps its state."""
         if cfg.odom_gate_m <= 0:
             self.gate = None
         elif self.gate is None:
-            self.gate = PositionGate(cfg.odom_gate_m)
+            self.gate = OdometryCheck(PositionGate(cfg.odom_gate_m), "jumped", self._odometry_jumped,
+                                      self._odometry_consistent)
         else:
-            self.gate.gate = cfg.odom_gate_m
-        self._due()
+            self.gate.check.gate = cfg.odom_gate_m
+        if cfg.odom_stale_t <= 0:
+            self.odom = None
+        elif self.odom is None:
+            self.odom = OdometryCheck(FrozenPosition(cfg.odom_stale_t), "frozen", self._odometry_frozen,
+                                      self._odometry_moving)
+        else:
+            self.odom.check.timeout = cfg.odom_stale_t
+        self.odometry_checks = tuple(c for c in (self.gate, self.odom) if c is not None)
 
     def _due(self) -> None:
         self.due = min(self.gcs.due, self.gps.due)
@@ -265,23 +286,40 @@ class Failsafes:
 
     # ------------------------------------------------------------------ the state estimate
 
-    def odometry_frozen(self, t: float) -> None:
+    def odometry_usable(self, s, stats) -> bool:
+        """The ODOMETRY checks enabled (`odometry_checks`, in order) on a state sample s (checked, newer
+        than the last one taken): True when it may be used. A refused sample is counted in stats (a
+        SourceStats); the first refusal of a run and the first sample taken again after it are told."""
+        t = s.t
+        for c in self.odometry_checks:
+            check = c.check
+            was = check.refusing
+            if check.update(t, s.p, s.v):
+                if was:
+                    c.exit(t)
+                continue
+            setattr(stats, c.count, getattr(stats, c.count) + 1)
+            if not was:
+                c.entry(t, check)
+            return False
+        return True
+
+    def _odometry_frozen(self, t: float, w: FrozenPosition) -> None:
         """The ODOMETRY position was just judged frozen (self.odom): its samples are refused from now on."""
-        w = self.odom
         self._say("odometry_frozen", "entry", t, f"odometry position frozen for {t - w.since:.3f} s while its "
                   f"velocity moved {w.moved:.3f} m: state source refused", CRITICAL if self.sup.armed else WARNING,
                   since=w.since, moved_m=w.moved, min_moved_m=MOVED_M)
 
-    def odometry_moving(self, t: float) -> None:
+    def _odometry_moving(self, t: float) -> None:
         """The frozen ODOMETRY position changed again: its samples are used again."""
         self._say("odometry_frozen", "exit", t, "odometry position moving again: state source used", INFO)
 
-    def odometry_jumped(self, t: float) -> None:
+    def _odometry_jumped(self, t: float, g: PositionGate) -> None:
         """The first ODOMETRY sample of a run of refusals by the position gate (self.gate)."""
-        self._say("odometry_jump", "entry", t, f"odometry position jumped beyond {self.gate.gate:.2f} m of its "
-                  "prediction: samples refused", CRITICAL if self.sup.armed else WARNING, gate_m=self.gate.gate)
+        self._say("odometry_jump", "entry", t, f"odometry position jumped beyond {g.gate:.2f} m of its "
+                  "prediction: samples refused", CRITICAL if self.sup.armed else WARNING, gate_m=g.gate)
 
-    def odometry_consistent(self, t: float) -> None:
+    def _odometry_consistent(self, t: float) -> None:
         """A sample taken again after the gate's refusals."""
         self._say("odometry_jump", "exit", t, "odometry position consistent again: state source used", INFO)
 
