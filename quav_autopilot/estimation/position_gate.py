@@ -25,14 +25,13 @@ DT_CAP = 0.5        # s: the radius grows no further after this long without an 
 class PositionGate:
     """See the module doc. gate [m] > 0."""
 
-    __slots__ = ("gate", "refusing", "refused", "_t", "_p", "_v", "_last")
+    __slots__ = ("gate", "refusing", "_t", "_p", "_v", "_last")
 
     def __init__(self, gate: float):
         if not gate > 0.0:
             raise ValueError(f"position gate must be > 0 m, got {gate!r}")
         self.gate = gate
-        self.refusing = False       # the last sample was refused
-        self.refused = 0            # samples refused so far
+        self.refusing = False       # the last sample was refused (the owner counts them: source_stats.jumped)
         self._t = 0.0
         self._p = self._v = None    # the last accepted sample's position and velocity
         self._last = None           # the position of the sample received just before
@@ -55,7 +54,6 @@ class PositionGate:
                 ok = dx * dx + dy * dy + dz * dz <= self.gate * self.gate
             if not ok:
                 self.refusing = True
-                self.refused += 1
                 return False
         self._t, self._p, self._v = t, p, v
         self.refusing = False

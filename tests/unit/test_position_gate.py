@@ -20,7 +20,7 @@ def test_fast_and_hard_manoeuvres_pass():
         v += a * DT
         x += v * DT
         assert g.update(k * DT, (x, 0.0, -2.0), (v, 0.0, 0.0)), k
-    assert g.refused == 0 and not g.refusing
+    assert not g.refusing
 
 
 def test_a_jump_is_refused_and_the_source_is_taken_again_once_consistent():
@@ -33,7 +33,7 @@ def test_a_jump_is_refused_and_the_source_is_taken_again_once_consistent():
         k += 1
     dt = (k - 99) * DT
     assert 1.0 + 0.5 * A_MAX * (dt - DT) ** 2 < 1.5 <= 1.0 + 0.5 * A_MAX * dt ** 2
-    assert g.refused == k - 100 and not g.refusing
+    assert not g.refusing
     # back where it was: a jump again; then a position consistent with neither the prediction
     assert not g.update((k + 1) * DT, (-1.0, 0.0, -2.0), (0.0, 0.0, 0.0)) and g.refusing
     # within the radius but 2.5 m from the sample just before: still refused (not consistent yet)
@@ -50,7 +50,6 @@ def test_random_positions_are_never_taken_however_long_they_last():
     for k in range(1, 20001):                # 20 s of +-100 m garbage: the radius stops at 4.75 m
         p = tuple(rng.uniform(-100.0, 100.0) for _ in range(3))
         assert not g.update(k * DT, p, (0.0, 0.0, 0.0)), k
-    assert g.refused == 20000
 
 
 # ---------------------------------------------------------------------------------------- in the autopilot
