@@ -2,24 +2,16 @@
 runner's _service_gcs on simulated time, a signed vehicle and GCS sockets signing (or not) with pymavlink."""
 from __future__ import annotations
 
-import dataclasses
 import os
-import socket
-import types
 
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from gcs_net import GcsNet  # noqa: E402
 from quav_autopilot.cli import open_signing  # noqa: E402
 from quav_wire.keyfile import KeyFileError, read_key_file  # noqa: E402
-from quav_autopilot.estimation.state import VehicleState  # noqa: E402
-from quav_autopilot.gcs_endpoint import GcsEndpoint  # noqa: E402
-from quav_autopilot.link.gcs import GcsLink  # noqa: E402
-from quav_autopilot.runner import _service_gcs  # noqa: E402
-from quav_autopilot.runtime.supervisor import Supervisor, SupervisorConfig  # noqa: E402
-from quav_autopilot.vehicle import Vehicle  # noqa: E402
 from quav_wire import signing as sg  # noqa: E402
 
 KEY = bytes(range(100, 132))
@@ -28,56 +20,29 @@ MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_REQUEST_MESSAGE = 512
 
 
-class Net:
-    """The vehicle's GCS side with `signing` (a LinkSigning), and GCS sockets."""
+class Net(GcsNet):
+    """The vehicle's GCS side on loopback (tests/unit/gcs_net.py) with `signing` (a LinkSigning), and
+    pymavlink GCSs that sign or not."""
 
     def __init__(self, key: bytes | None, setup: bool = True):
-        self.sup = Supervisor(SupervisorConfig(), lambda items, start, yaw: None)
-        self.vehicle = Vehicle(self.sup)
-        self.signing = sg.LinkSigning(key, crc_extras=sg.crc_extras(), epoch=sg.timestamp_of_unix(UNIX_NOW))
-        self.link = GcsLink(self.vehicle, signing=self.signing if setup else None)
-        self.ep = GcsEndpoint(0, [], own_sysid=1, signing=self.signing)
-        self.ap = types.SimpleNamespace(gcs=self.link, loop_error=lambda *a: None)
-        self.state = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self.sup.observe(self.state)
-        self.vehicle.publish_state(self.state)
-        self.now = 0.0
-        self.socks: dict[str, socket.socket] = {}
-        self.got: dict[str, list[bytes]] = {}
+        super().__init__(signing=sg.LinkSigning(key, crc_extras=sg.crc_extras(),
+                                                epoch=sg.timestamp_of_unix(UNIX_NOW)), setup=setup)
         self.gcs_heartbeats: list[float] = []
         self.vehicle.gcs_heartbeat = self.gcs_heartbeats.append     # what the link-loss failsafe hears
 
     def gcs(self, name, key: bytes | None, sysid=255, ts=None):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.setblocking(False)
+        self.sock(name)
         mav = mavlink.MAVLink(None, sysid, 190)
         if key is not None:
             mav.signing.secret_key, mav.signing.sign_outgoing = key, True
             mav.signing.timestamp = sg.timestamp_of_unix(UNIX_NOW) if ts is None else ts
-        self.socks[name], self.got[name] = s, []
         return mav
 
     def tell(self, name, mav, msg) -> bytes:
         data = msg.pack(mav)
         mav.seq = (mav.seq + 1) % 256
-        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
+        self.raw(name, data)
         return data
-
-    def raw(self, name, data: bytes) -> None:
-        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
-
-    def run(self, seconds):
-        for _ in range(int(round(seconds / 0.004))):
-            self.now += 0.004
-            self.vehicle.publish_state(dataclasses.replace(self.state, t=self.now))
-            _service_gcs(self.ap, self.ep, self.now)
-            for name, s in self.socks.items():
-                while True:
-                    try:
-                        self.got[name].append(s.recv(65536))
-                    except BlockingIOError:
-                        break
 
     def heard(self, name, key: bytes | None = None):
         p = mavlink.MAVLink(None)
@@ -90,11 +55,6 @@ class Net:
             except mavlink.MAVError:
                 out.append("REFUSED")
         return out
-
-    def close(self):
-        self.ep.close()
-        for s in self.socks.values():
-            s.close()
 
 
 @pytest.fixture

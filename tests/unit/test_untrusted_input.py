@@ -560,60 +560,17 @@ def test_a_stranger_on_the_hil_port_gets_no_sample_and_commands_no_rotor():
 
 # ---------------------------------------------------------------------------------------- telemetry routing
 
-class GcsNet:
-    """A GcsLink behind a real GcsEndpoint on loopback, served by the runner's _service_gcs on simulated
-    time (4 ms ticks), and GCS sockets around it that count what reaches them."""
+from gcs_net import GcsNet as _GcsNet  # noqa: E402
 
-    def __init__(self, remotes=0):
-        import socket
-        import types
 
-        from quav_autopilot.gcs_endpoint import GcsEndpoint
-        from quav_wire.transport import free_port
-
-        self.rig = GcsRig()
-        s = VehicleState(0.0, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self.rig.sup.observe(s)
-        self.rig.vehicle.publish_state(s)
-        self.state = s
-        self.socks, self.got = {}, {}
-        self.remote_ports = [free_port("udp") for _ in range(remotes)]
-        for p in self.remote_ports:
-            self.sock(f"remote{p}", p)
-        self.ep = GcsEndpoint(0, [("127.0.0.1", p) for p in self.remote_ports], own_sysid=1)
-        self.ap = types.SimpleNamespace(gcs=self.rig.link, loop_error=lambda *a: None)
-        self.now = 0.0
-
-    def sock(self, name, port=0):
-        import socket
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", port))
-        s.setblocking(False)
-        self.socks[name] = s
-        self.got[name] = []
-        return s
+class GcsNet(_GcsNet):
+    """The GCS side on loopback (tests/unit/gcs_net.py) told by pymavlink GCSs that do not sign."""
 
     def tell(self, name, msg, sysid=255):
         g = mavlink.MAVLink(None, sysid, 190)
         data = msg.pack(g)
-        self.socks[name].sendto(data, ("127.0.0.1", self.ep.port))
+        self.raw(name, data)
         return len(data)
-
-    def run(self, seconds):
-        from quav_autopilot.runner import _service_gcs
-        for _ in range(int(round(seconds / 0.004))):
-            self.now += 0.004
-            self.rig.vehicle.publish_state(dataclasses.replace(self.state, t=self.now))
-            _service_gcs(self.ap, self.ep, self.now)
-            self.drain()
-
-    def drain(self):
-        for name, s in self.socks.items():
-            while True:
-                try:
-                    self.got[name].append(s.recv(65536))
-                except BlockingIOError:
-                    break
 
     def types(self, name):
         p = mavlink.MAVLink(None)
@@ -621,11 +578,6 @@ class GcsNet:
 
     def bytes(self, name):
         return sum(len(d) for d in self.got[name])
-
-    def close(self):
-        self.ep.close()
-        for s in self.socks.values():
-            s.close()
 
 
 def test_a_stranger_gets_the_answer_it_asked_for_and_nothing_more():
