@@ -8,7 +8,9 @@ keeps a record of what it alone knows and this module aligns them after the flig
   autopilot's /autopilot/reference_position (every control step), both packed float64 rows written
   whatever the logs' rate. When a log lacks them (an older or cut log), the logs' rate channels
   /plant/truth and /autopilot/setpoint stand in, and the block says so (``source``, ``fallback``).
-* the estimator, at the logs' rate: /autopilot/estimator (f_e, tau_e) against /plant/wrench.
+* the estimator, at the logs' rate: /autopilot/estimator (f_e, tau_e) interpolated onto /plant/wrench's
+  rows; a fault's window ends at the last estimate taken while it acted (none taken after its end is
+  interpolated into it).
 
 Time: the autopilot's stamps minus its clock-sync offset are the plant's (lockstep: one clock, offset 0;
 free-running: the offset its STATS line reports). Each truth sample is compared with the reference
@@ -240,6 +242,18 @@ def _fault_intervals(events: list[dict], t_end: float) -> list[dict]:
     return out
 
 
+def _last_estimate(taken, on: float, off: float | None) -> float | None:
+    """Where a fault's estimator window ends: at the last estimate taken while it acted (taken: the
+    estimates' times). The estimates are interpolated onto the plant's rows, and one taken after the fault
+    ended belongs to the next regime: interpolated back into the window it would charge the estimator for
+    following the fault's end before it happened (a 40 rad/s channel moves 18 % in the 5 ms between a
+    100 Hz log's sample and the end). Unchanged when no estimate was taken inside the window."""
+    if off is None:
+        return None
+    inside = taken[(taken >= on - 1e-9) & (taken <= off + 1e-9)]
+    return float(inside[-1]) if len(inside) else off
+
+
 def _extra_mass(t, intervals, plant_mass: float, nominal_mass: float):
     m = np.full(len(t), plant_mass - nominal_mass)
     for f in intervals:
@@ -297,6 +311,7 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
                                                 q, eta, _extra_mass(tw, intervals, m_plant, m_nom),
                                                 interp_rows(tw, ttr, acc), g)
             inside = (tw >= te[0]) & (tw <= te[-1])      # only where the autopilot estimated
+            taken = te
             est = (tw[inside], f_true[inside], tau_true[inside],
                    interp_rows(tw[inside], te, e["f_e"]), interp_rows(tw[inside], te, e["tau_e"]))
     except (OSError, ValueError, KeyError):
@@ -307,7 +322,7 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
         if t is not None:
             r["truth_after_onset"] = position_scores(t, err, ok, (f["on_s"], None))
         if est is not None:
-            r["estimator"] = estimator_scores(*est, f["on_s"], f["off_s"])
+            r["estimator"] = estimator_scores(*est, f["on_s"], _last_estimate(taken, f["on_s"], f["off_s"]))
         res.append(r)
     return {"judged": True, "estimator_rate_hz": None if est is None else _rate(est[0]),
             "rotors": None if est is None else gap_source,

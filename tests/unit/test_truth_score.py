@@ -206,3 +206,39 @@ def test_fault_blocks_score_each_fault_from_the_logs(tmp_path):
     assert est["true_peak"] == pytest.approx(0.4) and est["peak"] == pytest.approx(0.4)
     assert est["settle_s"] == pytest.approx(0.30, abs=1e-9)
     assert "truth_after_onset" not in f          # no reference in these logs: the position is not scored
+
+
+def test_an_estimate_taken_after_a_fault_ended_is_not_interpolated_into_its_window(tmp_path):
+    """The plant's rows every 1 ms, the estimate every 10 ms between them (x.xx5 s): 0.4 N withheld over
+    (1, 2] s, followed at 40 rad/s, which falls 18 % in the 5 ms from the fault's end to the next estimate.
+    Interpolated back into the window, that estimate made the last rows miss by 0.036 N > 5 % of 0.4 N:
+    'never within 5 %' for an estimate that was within 0.1 % of the truth from 0.08 s after the onset."""
+    tc = 1.0 / 40.0
+    tp = np.round(np.arange(0, 3001) * 1e-3, 6)
+    on = (tp > 1.0 + 1e-9) & (tp <= 2.0 + 1e-9)             # row t: the step that ended at t
+    te = np.round(0.005 + np.arange(0, 300) * 0.01, 6)
+    with LogWriter(tmp_path / "plant.mcap") as log:
+        log.metadata("plant", {"vehicle": {"mass": 0.65, "g": 9.81}})
+        ev = {"id": "loss", "kind": "rotor_loss", "target": "rotor2", "params": {"loss": 0.3}}
+        log.event("/plant/faults", 1.0, {"t": 1.0, "event": "injected", **ev})
+        log.event("/plant/faults", 2.0, {"t": 2.0, "event": "expired", **ev})
+        w = log.channel("/plant/wrench", {"t": "float", "f_ext": 3, "tau_ext": 3, "deficit_thrust": "float",
+                                          "deficit_torque": 3})
+        tr = log.channel(ts.TRUTH_LOG, {"t": "float", "p": 3, "v": 3, "q": 4, "eta": 3})
+        for tk, o in zip(tp, on):
+            w.write(float(tk), (float(tk), (0, 0, 0), (0, 0, 0), 0.4 if o else 0.0, (0, 0, 0)))
+            tr.write(float(tk), (float(tk), (0, 0, -2), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0)))
+    with LogWriter(tmp_path / "autopilot.mcap") as log:
+        log.metadata("controller", {"model": {"mass": 0.65}})
+        e = log.channel("/autopilot/estimator", {"t": "float", "f_e": 3, "tau_e": 3})
+        at_end = 0.4 * (1.0 - math.exp(-1.0 / tc))
+        for tk in te:
+            fz = (0.4 * (1.0 - math.exp(-(tk - 1.0) / tc)) if 1.0 < tk <= 2.0 else
+                  at_end * math.exp(-(tk - 2.0) / tc) if tk > 2.0 else 0.0)
+            e.write(float(tk), (float(tk), (0, 0, fz), (0, 0, 0)))
+    (f,) = ts.fault_blocks(tmp_path)["faults"]
+    est = f["estimator"]["force"]
+    assert est["true_peak"] == pytest.approx(0.4) and est["tolerance"] == pytest.approx(0.02)
+    # tc ln 20 = 0.075 s, on the interpolated 1 ms rows (they lag the 10 ms estimates by up to a few ms)
+    assert est["settle_s"] is not None and 0.07 <= est["settle_s"] <= 0.085
+    assert f["estimator"]["samples"] == 996         # rows 1.000 .. 1.995: to the last estimate in the window
