@@ -12,10 +12,13 @@ failsafe event; "-" when none came).
 
 Full: the 150 s paper mission and its ground variant, onset 60 s into the flight, every magnitude. Quick
 (--quick): one magnitude per kind on a 12 s paper-start mission (onset 3 s after the release) and a few kinds
-on a short ground mission (onset 6 s after start-up, in the line), about 30 flights. Flights run one at a
-time (the machines here have two cores for both processes). Writes markdown and JSON.
+on a short ground mission (onset 6 s after start-up, in the line), about 30 flights. --every-magnitude
+with --quick: every magnitude of every kind on both short missions (about 110 flights, ~20 min here; the
+record is docs/fault_matrix.md). Flights run one at a time (the machines here have two cores for both
+processes). Writes markdown and JSON.
 
     .venv/bin/python benchmarks/fault_matrix.py --quick --out runs/fault_matrix
+    .venv/bin/python benchmarks/fault_matrix.py --quick --every-magnitude --out docs   # docs/fault_matrix.md
     .venv/bin/python benchmarks/fault_matrix.py --kinds rotor_loss wind --missions paper
 """
 from __future__ import annotations
@@ -193,13 +196,32 @@ def markdown(rows: list[dict], title: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def plan(missions, quick: bool, every: bool = False, kinds=None) -> list[tuple[str, str, str, dict]]:
+    """(mission, kind, target, params) of every flight, in flying order: full, every magnitude on both
+    missions; quick, the first magnitude of each kind and, on the ground mission, QUICK_GROUND's kinds only
+    (unless kinds are named); quick and every, every magnitude of every kind on both short missions."""
+    out = []
+    for mname in missions:
+        for kind, mags in MAGNITUDES.items():
+            if kinds and kind not in kinds:
+                continue
+            if quick and not every and mname == "ground" and kind not in QUICK_GROUND and not kinds:
+                continue
+            out += [(mname, kind, target, params) for target, params in (mags[:1] if quick and not every else mags)]
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one magnitude per kind, short missions (~30 flights)")
+    ap.add_argument("--every-magnitude", action="store_true",
+                    help="with --quick: every magnitude of every kind on both short missions (~110 flights)")
     ap.add_argument("--kinds", nargs="+", help="only these fault kinds")
     ap.add_argument("--missions", nargs="+", choices=("paper", "ground"), default=["paper", "ground"])
     ap.add_argument("--out", default="runs/fault_matrix", help="folder for fault_matrix.md and .json")
     a = ap.parse_args(argv)
+    if a.every_magnitude and not a.quick:
+        ap.error("--every-magnitude goes with --quick (the full matrix flies every magnitude already)")
     unknown = [k for k in (a.kinds or []) if k not in KINDS]
     if unknown:
         ap.error(f"unknown kinds {unknown} (known: {', '.join(KINDS)})")
@@ -213,21 +235,15 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ms = missions(tmp, a.quick)
-        k = 0
-        for mname in a.missions:
-            for kind, mags in MAGNITUDES.items():
-                if a.kinds and kind not in a.kinds:
-                    continue
-                if a.quick and mname == "ground" and kind not in QUICK_GROUND and not a.kinds:
-                    continue
-                for target, params in (mags[:1] if a.quick else mags):
-                    k += 1
-                    r = {"mission": mname, **one(tmp, ms[mname], kind, target, params, k)}
-                    rows.append(r)
-                    print(f"[{time.monotonic() - t0:6.0f} s] {mname:6s} {kind:16s} {target:9s} {r['outcome']:>16s} "
-                          f"truth peak {_fmt(r.get('truth_peak_m'))} m ({r['wall_s']} s wall)", flush=True)
-                    (out / "fault_matrix.json").write_text(json.dumps(rows, indent=1))
-    title = (f"Fault matrix ({'quick: one magnitude per kind, short missions' if a.quick else 'full'}; "
+        for k, (mname, kind, target, params) in enumerate(plan(a.missions, a.quick, a.every_magnitude, a.kinds), 1):
+            r = {"mission": mname, **one(tmp, ms[mname], kind, target, params, k)}
+            rows.append(r)
+            print(f"[{time.monotonic() - t0:6.0f} s] {mname:6s} {kind:16s} {target:9s} {r['outcome']:>16s} "
+                  f"truth peak {_fmt(r.get('truth_peak_m'))} m ({r['wall_s']} s wall)", flush=True)
+            (out / "fault_matrix.json").write_text(json.dumps(rows, indent=1))
+    scope = ("quick, every magnitude: short missions" if a.every_magnitude else
+             "quick: one magnitude per kind, short missions" if a.quick else "full")
+    title = (f"Fault matrix ({scope}; "
              f"lockstep, default profile, estimator fed back; {len(rows)} flights, "
              f"{time.monotonic() - t0:.0f} s wall)")
     (out / "fault_matrix.md").write_text(markdown(rows, title))
