@@ -310,6 +310,8 @@ def wait_for(v: VehicleConnection, what: str, timeout_s: float) -> float:
 
 
 STATUS_MESSAGES = ("HEARTBEAT", "MISSION_CURRENT", "LOCAL_POSITION_NED", "EXTENDED_SYS_STATE")
+#: the DEBUG_VECTs a flying vehicle sends together (quav_autopilot/link/streams.py), one datagram each
+DEBUG_GROUP = ("POS_ERR", "F_HAT", "TAU_HAT", "PROGRESS")
 
 
 def snapshot(v: VehicleConnection, timeout_s: float) -> dict:
@@ -327,10 +329,12 @@ def snapshot(v: VehicleConnection, timeout_s: float) -> dict:
             end = time.monotonic() + min(timeout_s, 1.5)
             while time.monotonic() < end and not all(k in got for k in STATUS_MESSAGES):
                 v.pump(0.05)
-        # a flying vehicle streams its tracking error and wrench estimate (DEBUG_VECT, 5 Hz): wait for them
+        # a flying vehicle streams its tracking error, wrench estimate and plan progress (DEBUG_VECT, 5 Hz):
+        # wait for the whole group, not its first: the rest may still be on its way when the first is read
         hb = v.heartbeat
-        if v.vehicle_time > 0.0 and hb is not None and hb.base_mode & 128 and "POS_ERR" not in v.debug:
-            v.wait(lambda: "POS_ERR" in v.debug, min(timeout_s, 0.5))
+        dbg = v.debug
+        if v.vehicle_time > 0.0 and hb is not None and hb.base_mode & 128 and not all(k in dbg for k in DEBUG_GROUP):
+            v.wait(lambda: all(k in dbg for k in DEBUG_GROUP), min(timeout_s, 0.5))
     finally:
         v._listeners.remove(seen)
     return status_dict(v)
