@@ -157,7 +157,10 @@ def plot(runs: list[dict], path: str) -> None:
             ax[1].annotate(r"$\pm$30 rad/s$^2$ = max_acc clip (axis gives 9.8)", xy=(0.35, 0.75),
                            xycoords="axes fraction", fontsize=8)
         if ev["first saturation"] is None:
-            ax[3].annotate("no saturation, no clip", xy=(0.4, 0.8), xycoords="axes fraction", fontsize=9)
+            clip = ev["first reference clip"]
+            ax[3].annotate("no saturation, " + ("no clip" if clip is None else
+                           f"reference limited from {clip * 1e3:.0f} ms"), xy=(0.4, 0.8), xycoords="axes fraction",
+                           fontsize=9)
         marks = [("first saturation", "1st saturation\n(rotor 3 -> 0)", 3), ("|sigma_theta| > 100",
                  r"$|\sigma_\theta|$ > 100" + "\n(integral held)", 4), ("|theta_d| > 1 rad",
                  r"$|\theta_d|$ > 1 rad: diverged", 0), ("|x error| > 5 cm", "x error > 5 cm", 5)]
