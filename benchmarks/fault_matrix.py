@@ -119,20 +119,32 @@ def missions(tmp: Path, quick: bool) -> dict[str, dict]:
                        "from_release": True}}
 
 
+#: the odometry checks' failsafe events (their "name"), as the table says them
+_WATCHED = {"odometry_frozen": "odometry frozen", "odometry_jump": "odometry jump"}
+
+
+def _detection(events: list[tuple[float, dict]], onset: float | None) -> str | None:
+    """The vehicle's first detection at or after the onset, "<delay> (<what>)": a "rotor_failure" event of
+    its rotor failure detection (quav_autopilot/app.py) or the entry of an odometry check's failsafe."""
+    if onset is None:
+        return None
+    for t, e in events:
+        if t < onset - 1e-9:
+            continue
+        kind, v = e.get("kind"), e.get("value")
+        if kind == "rotor_failure":
+            return f"{t - onset:.3f} (rotor {e.get('rotor')})"
+        if kind == "failsafe" and isinstance(v, dict) and v.get("name") in _WATCHED and v.get("phase") == "entry":
+            return f"{t - onset:.3f} ({_WATCHED[v['name']]})"
+    return None
+
+
 def classify(summary: dict, events: list[tuple[float, dict]], onset: float | None) -> tuple[str, float | None]:
     """(outcome class, detection delay [s] after the onset or None)."""
     name = (summary.get("outcome") or {}).get("name", "error")
     texts = [(t, str(e.get("value", e.get("text", "")))) for t, e in events if e.get("kind") in ("text", "failsafe")]
     after = [(t, s) for t, s in texts if onset is None or t >= onset - 1e-9]
-    # the vehicle's rotor failure detection logs a "rotor_failure" event (quav_autopilot/app.py)
-    # ... and its odometry checks a "failsafe" event named "odometry_frozen" or "odometry_jump"
-    watched = {"odometry_frozen": "odometry frozen", "odometry_jump": "odometry jump"}
-    detected = next((f"{t - onset:.3f} (rotor {e.get('rotor')})" if e.get("kind") == "rotor_failure"
-                     else f"{t - onset:.3f} ({watched[e['value']['name']]})" for t, e in events
-                     if onset is not None and t >= onset - 1e-9 and (e.get("kind") == "rotor_failure" or (
-                         e.get("kind") == "failsafe" and isinstance(e.get("value"), dict)
-                         and e["value"].get("name") in watched and e["value"].get("phase") == "entry"))),
-                    None)
+    detected = _detection(events, onset)
     failsafe = any("failsafe" in s.lower() for _, s in after) or any(
         e.get("kind") == "failsafe" for t, e in events if onset is None or t >= onset - 1e-9)
     if name == "completed":

@@ -311,7 +311,6 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
                                                 q, eta, _extra_mass(tw, intervals, m_plant, m_nom),
                                                 interp_rows(tw, ttr, acc), g)
             inside = (tw >= te[0]) & (tw <= te[-1])      # only where the autopilot estimated
-            taken = te
             est = (tw[inside], f_true[inside], tau_true[inside],
                    interp_rows(tw[inside], te, e["f_e"]), interp_rows(tw[inside], te, e["tau_e"]))
     except (OSError, ValueError, KeyError):
@@ -322,7 +321,7 @@ def fault_blocks(out: str | Path, offset_s: float = 0.0, errors=None) -> dict:
         if t is not None:
             r["truth_after_onset"] = position_scores(t, err, ok, (f["on_s"], None))
         if est is not None:
-            r["estimator"] = estimator_scores(*est, f["on_s"], _last_estimate(taken, f["on_s"], f["off_s"]))
+            r["estimator"] = estimator_scores(*est, f["on_s"], _last_estimate(te, f["on_s"], f["off_s"]))
         res.append(r)
     return {"judged": True, "estimator_rate_hz": None if est is None else _rate(est[0]),
             "rotors": None if est is None else gap_source,

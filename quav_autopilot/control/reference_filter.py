@@ -54,11 +54,17 @@ class AttitudeReferenceFilter:
         if kind not in ("difference", "filter"):
             raise ValueError(f"unknown reference filter kind {kind!r}")
         self.kind = kind
-        self.dt = dt
         self.max_rate, self.max_acc = max_rate, max_acc
         self.clipped = 0
         self.wn = omega_n
         self.zeta = zeta
+        self._discretise(dt)
+        self.reset()
+
+    def _discretise(self, dt: float) -> None:
+        """Phi = exp(A dt) and the zero-order-hold input gain Gamma of the step dt."""
+        self.dt = dt
+        omega_n, zeta = self.wn, self.zeta
         a21, a22 = -omega_n * omega_n, -2.0 * zeta * omega_n
         p11, p12, p21, p22 = _expm2(0.0, dt, a21 * dt, a22 * dt)   # exp(A dt)
         self._phi = (p11, p12, p21, p22)
@@ -67,13 +73,10 @@ class AttitudeReferenceFilter:
         g1 = (a22 * p12 - (p22 - 1.0)) / (-a21) * wn2
         g2 = p12 * wn2
         self._gam = (g1, g2)
-        self.reset()
 
     def set_dt(self, dt: float) -> None:
         """The step the next updates cover (the discretisation is taken again; the state is kept)."""
-        started, state, clipped = self._started, self._state, self.clipped
-        self.__init__(self.kind, dt, self.wn, self.zeta, self.max_rate, self.max_acc)
-        self._started, self._state, self.clipped = started, state, clipped
+        self._discretise(dt)
 
     def reset(self) -> None:
         self._started = False
@@ -217,6 +220,7 @@ class ShapedAttitudeReference:
         self.limiting = False
 
     def _channel(self, i: int, u: float) -> tuple[float, float, float, bool]:
+        """One step (one sub-step of a long one) of channel i towards u."""
         y, v, A, k = self._y[i], self._v[i], self.acc[i], self.k
         e = u - y
         lin = A / (k * k)
@@ -237,28 +241,18 @@ class ShapedAttitudeReference:
             a, limited = A, True
         elif a < -A:
             a, limited = -A, True
-        if self._sub == 1:
-            v += a * self.dt
-            y += v * self.dt
-        else:
-            return self._substeps(i, u, y, v, a, limited or e > lin or e < -lin)
+        h = self._h
+        v += a * h
+        y += v * h
         self._y[i], self._v[i] = y, v
         return y, v, a, limited or e > lin or e < -lin
 
-    def _substeps(self, i: int, u: float, y: float, v: float, a: float, limited: bool):
-        """_channel over a long step: its first sub-step from (y, v, a), the rest with the law
-        evaluated afresh (the same input u throughout)."""
-        h, n = self._h, self._sub
-        v += a * h
-        y += v * h
-        self._y[i], self._v[i], self._sub = y, v, 1
-        dt, self.dt = self.dt, h
-        try:
-            for _ in range(n - 1):
-                y, v, a, lim = self._channel(i, u)
-                limited = limited or lim
-        finally:
-            self._sub, self.dt = n, dt
+    def _long_step(self, i: int, u: float) -> tuple[float, float, float, bool]:
+        """A step longer than the one built for (set_dt): its sub-steps, the law evaluated afresh each."""
+        y, v, a, limited = self._channel(i, u)
+        for _ in range(self._sub - 1):
+            y, v, a, lim = self._channel(i, u)
+            limited = limited or lim
         return y, v, a, limited
 
     def update(self, phi_d: float, theta_d: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
@@ -286,8 +280,9 @@ class ShapedAttitudeReference:
             self._y = [u1, u2]
             self._v = [0.0, 0.0]
             return (p0 + u1, t0 + u2), (rp, rt), (ap, at)
-        y1, v1, a1, l1 = self._channel(0, u1)
-        y2, v2, a2, l2 = self._channel(1, u2)
+        step = self._channel if self._sub == 1 else self._long_step
+        y1, v1, a1, l1 = step(0, u1)
+        y2, v2, a2, l2 = step(1, u2)
         self.limiting = l1 or l2
         if self.limiting:
             self.clipped += 1

@@ -134,7 +134,8 @@ class WrenchEstimator:
         k, kf = self.gains, self.force_gains
         q0 = self._q0
         k1, kf1 = k[0], kf[0]
-        gamma = [(kf1 if i < 3 else k1) * (q[i] - q0[i] - integral[i]) for i in range(6)]
+        d = [q[i] - q0[i] - integral[i] for i in range(6)]
+        gamma = [kf1 * d[0], kf1 * d[1], kf1 * d[2], k1 * d[3], k1 * d[4], k1 * d[5]]
         chain = [gamma]
         for j, stage in enumerate(self._stages):
             a, b = kf[j + 1], k[j + 1]

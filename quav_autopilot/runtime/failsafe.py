@@ -178,6 +178,17 @@ class OdometryCheck:
         self.check, self.count, self.entry, self.exit = check, count, entry, exit_
 
 
+def _kept(current: OdometryCheck | None, limit: float, attr: str, make) -> OdometryCheck | None:
+    """An ODOMETRY check for limit (<= 0: off): the current one with its limit (its `attr`) set, so it keeps
+    its state, or a new one, make(limit)."""
+    if limit <= 0:
+        return None
+    if current is None:
+        return make(limit)
+    setattr(current.check, attr, limit)
+    return current
+
+
 class Failsafes:
     """See the module doc. sup: the Supervisor acted through; g [m/s^2]."""
 
@@ -217,20 +228,10 @@ class Failsafes:
 
     def _odometry(self, cfg: FailsafeConfig) -> None:
         """The ODOMETRY checks cfg enables; one kept across a change of its limit keeps its state."""
-        if cfg.odom_gate_m <= 0:
-            self.gate = None
-        elif self.gate is None:
-            self.gate = OdometryCheck(PositionGate(cfg.odom_gate_m), "jumped", self._odometry_jumped,
-                                      self._odometry_consistent)
-        else:
-            self.gate.check.gate = cfg.odom_gate_m
-        if cfg.odom_stale_t <= 0:
-            self.odom = None
-        elif self.odom is None:
-            self.odom = OdometryCheck(FrozenPosition(cfg.odom_stale_t), "frozen", self._odometry_frozen,
-                                      self._odometry_moving)
-        else:
-            self.odom.check.timeout = cfg.odom_stale_t
+        self.gate = _kept(self.gate, cfg.odom_gate_m, "gate", lambda limit: OdometryCheck(
+            PositionGate(limit), "jumped", self._odometry_jumped, self._odometry_consistent))
+        self.odom = _kept(self.odom, cfg.odom_stale_t, "timeout", lambda limit: OdometryCheck(
+            FrozenPosition(limit), "frozen", self._odometry_frozen, self._odometry_moving))
         self.odometry_checks = tuple(c for c in (self.gate, self.odom) if c is not None)
 
     def _due(self) -> None:

@@ -42,6 +42,16 @@ def mavproxy_argv() -> list[str]:
     return [sys.executable, "-m", "MAVProxy.mavproxy"]
 
 
+def mavproxy_starts_mission(mav, wpl, pump, timeout_s: float) -> None:
+    """MAVProxy loads the mission file wpl, arms and starts it, each answer awaited (timeout_s each)."""
+    for command, answer in ((f"wp load {wpl}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),
+                            ("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED"),
+                            ("long MISSION_START 0 0", r"MISSION_START: ACCEPTED")):
+        mark = len(mav.lines)
+        mav.send(command)
+        mav.expect(answer, timeout_s, since=mark, idle=pump)
+
+
 def f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
 
@@ -192,12 +202,7 @@ def test_mavproxy_hold_mid_mission_holds_the_vehicle(mavproxy_installed, sitl, p
             tmp_path / "mavproxy.log", cwd=tmp_path)
         pump = lambda: v.pump(0.05)          # noqa: E731
         mav.expect(r"Detected vehicle 1:1", 20.0, idle=pump)
-        for command, answer in ((f"wp load {wpl}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),
-                                ("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED"),
-                                ("long MISSION_START 0 0", r"MISSION_START: ACCEPTED")):
-            mark = len(mav.lines)
-            mav.send(command)
-            mav.expect(answer, 15.0, since=mark, idle=pump)
+        mavproxy_starts_mission(mav, wpl, pump, 15.0)
         assert v.wait(lambda: modes.decode(v.heartbeat.custom_mode) == Mode.MISSION, 5.0)
         t_start = v.vehicle_time
         v.wait(lambda: v.vehicle_time >= t_start + 2.0, 10.0)

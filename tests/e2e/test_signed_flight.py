@@ -27,7 +27,8 @@ from gcs_tools.connection import VehicleConnection
 from quav_wire import signing as sg
 from quav_wire.transport import free_port
 
-from test_mavproxy import MAVPROXY_MODULES, mavproxy_argv, mavproxy_installed  # noqa: F401 (fixture)
+from test_mavproxy import (MAVPROXY_MODULES, mavproxy_argv, mavproxy_installed,  # noqa: F401 (fixture)
+                          mavproxy_starts_mission)
 
 pytestmark = pytest.mark.e2e
 
@@ -106,12 +107,7 @@ def test_signed_vehicle_flies_with_mavproxy_and_quav_gcs_refuses_unsigned_and_re
         mav.expect(r"Detected vehicle 1:1", 20.0, idle=pump)
         mav.send(f"signing key {PASSPHRASE}")
         mav.expect(r"Setup signing key", 5.0, idle=pump)
-        for command, answer in ((f"wp load {wpl}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),
-                                ("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED"),
-                                ("long MISSION_START 0 0", r"MISSION_START: ACCEPTED")):
-            mark = len(mav.lines)
-            mav.send(command)
-            mav.expect(answer, 10.0, since=mark, idle=pump)
+        mavproxy_starts_mission(mav, wpl, pump, 10.0)
         assert v.wait(lambda: v.armed and v.mission_complete(), 10.0), "MAVProxy's mission did not complete"
         x_first = v.latest["LOCAL_POSITION_NED"].x
 

@@ -68,7 +68,6 @@ class World:
         self.slow = slow
         self._owed_us = 0
         self.oldest_used_us = 0          # the oldest sample a command was computed from, by its age [us]
-        self._newest_taken_us = 0
 
     def _cost(self, which: int) -> int:
         sl = self.slow
@@ -93,7 +92,6 @@ class World:
             self._catch_up()
         if self.queue:
             self._owed_us = self._cost(3)
-            self._newest_taken_us = self.next_us - STEP_US
             return self.queue.pop(0)
         deadline = self.clock.now_us + int(timeout_s * 1e6)
         due = self.next_us + LATENCY_US

@@ -177,11 +177,10 @@ def test_estimator_error_peak_rms_and_time_to_within_5_percent():
     assert ts.estimator_scores(t, f_true, tau, f_hat, tau, 5.0) == {"samples": 0}
 
 
-def test_fault_blocks_score_each_fault_from_the_logs(tmp_path):
-    """A rotor withholding 0.4 N from t = 1 s to 2 s, the estimate following it with 0.1 s lag."""
-    t = np.arange(0, 301) * 0.01
-    on = (t >= 1.0) & (t < 2.0)
-    with LogWriter(tmp_path / "plant.mcap") as log:
+def _rotor_loss_logs(path, t_plant, on, t_est, f_hat_z) -> None:
+    """plant.mcap: rotor 2 withholding 0.4 N on the rows `on` of t_plant (injected at 1 s, expired at 2 s),
+    the vehicle still at hover; autopilot.mcap: the estimate f_hat_z(t) [N] at the times t_est."""
+    with LogWriter(path / "plant.mcap") as log:
         log.metadata("plant", {"vehicle": {"mass": 0.65, "g": 9.81}})
         ev = {"id": "loss", "kind": "rotor_loss", "target": "rotor2", "params": {"loss": 0.3}}
         log.event("/plant/faults", 1.0, {"t": 1.0, "event": "injected", **ev})
@@ -189,15 +188,21 @@ def test_fault_blocks_score_each_fault_from_the_logs(tmp_path):
         w = log.channel("/plant/wrench", {"t": "float", "f_ext": 3, "tau_ext": 3, "deficit_thrust": "float",
                                           "deficit_torque": 3})
         tr = log.channel(ts.TRUTH_LOG, {"t": "float", "p": 3, "v": 3, "q": 4, "eta": 3})
-        for tk, o in zip(t, on):
+        for tk, o in zip(t_plant, on):
             w.write(float(tk), (float(tk), (0, 0, 0), (0, 0, 0), 0.4 if o else 0.0, (0, 0, 0)))
             tr.write(float(tk), (float(tk), (0, 0, -2), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0)))
-    with LogWriter(tmp_path / "autopilot.mcap") as log:
+    with LogWriter(path / "autopilot.mcap") as log:
         log.metadata("controller", {"model": {"mass": 0.65}})
         e = log.channel("/autopilot/estimator", {"t": "float", "f_e": 3, "tau_e": 3})
-        for tk in t:
-            fz = 0.4 * (1.0 - math.exp(-(tk - 1.0) / 0.1)) if 1.0 <= tk < 2.0 else 0.0
-            e.write(float(tk), (float(tk), (0, 0, fz), (0, 0, 0)))
+        for tk in t_est:
+            e.write(float(tk), (float(tk), (0, 0, f_hat_z(tk)), (0, 0, 0)))
+
+
+def test_fault_blocks_score_each_fault_from_the_logs(tmp_path):
+    """A rotor withholding 0.4 N from t = 1 s to 2 s, the estimate following it with 0.1 s lag."""
+    t = np.arange(0, 301) * 0.01
+    _rotor_loss_logs(tmp_path, t, (t >= 1.0) & (t < 2.0), t,
+                     lambda tk: 0.4 * (1.0 - math.exp(-(tk - 1.0) / 0.1)) if 1.0 <= tk < 2.0 else 0.0)
     b = ts.fault_blocks(tmp_path)
     assert b["judged"] and b["estimator_rate_hz"] == pytest.approx(100.0) and "deficit" in b["rotors"]
     (f,) = b["faults"]
@@ -217,25 +222,10 @@ def test_an_estimate_taken_after_a_fault_ended_is_not_interpolated_into_its_wind
     tp = np.round(np.arange(0, 3001) * 1e-3, 6)
     on = (tp > 1.0 + 1e-9) & (tp <= 2.0 + 1e-9)             # row t: the step that ended at t
     te = np.round(0.005 + np.arange(0, 300) * 0.01, 6)
-    with LogWriter(tmp_path / "plant.mcap") as log:
-        log.metadata("plant", {"vehicle": {"mass": 0.65, "g": 9.81}})
-        ev = {"id": "loss", "kind": "rotor_loss", "target": "rotor2", "params": {"loss": 0.3}}
-        log.event("/plant/faults", 1.0, {"t": 1.0, "event": "injected", **ev})
-        log.event("/plant/faults", 2.0, {"t": 2.0, "event": "expired", **ev})
-        w = log.channel("/plant/wrench", {"t": "float", "f_ext": 3, "tau_ext": 3, "deficit_thrust": "float",
-                                          "deficit_torque": 3})
-        tr = log.channel(ts.TRUTH_LOG, {"t": "float", "p": 3, "v": 3, "q": 4, "eta": 3})
-        for tk, o in zip(tp, on):
-            w.write(float(tk), (float(tk), (0, 0, 0), (0, 0, 0), 0.4 if o else 0.0, (0, 0, 0)))
-            tr.write(float(tk), (float(tk), (0, 0, -2), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0)))
-    with LogWriter(tmp_path / "autopilot.mcap") as log:
-        log.metadata("controller", {"model": {"mass": 0.65}})
-        e = log.channel("/autopilot/estimator", {"t": "float", "f_e": 3, "tau_e": 3})
-        at_end = 0.4 * (1.0 - math.exp(-1.0 / tc))
-        for tk in te:
-            fz = (0.4 * (1.0 - math.exp(-(tk - 1.0) / tc)) if 1.0 < tk <= 2.0 else
-                  at_end * math.exp(-(tk - 2.0) / tc) if tk > 2.0 else 0.0)
-            e.write(float(tk), (float(tk), (0, 0, fz), (0, 0, 0)))
+    at_end = 0.4 * (1.0 - math.exp(-1.0 / tc))
+    _rotor_loss_logs(tmp_path, tp, on, te,
+                     lambda tk: (0.4 * (1.0 - math.exp(-(tk - 1.0) / tc)) if 1.0 < tk <= 2.0 else
+                                 at_end * math.exp(-(tk - 2.0) / tc) if tk > 2.0 else 0.0))
     (f,) = ts.fault_blocks(tmp_path)["faults"]
     est = f["estimator"]["force"]
     assert est["true_peak"] == pytest.approx(0.4) and est["tolerance"] == pytest.approx(0.02)
