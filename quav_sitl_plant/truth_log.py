@@ -16,11 +16,13 @@
   /plant/events   release, wrench on, touchdown, lift-off (free-form)
   /plant/faults   each fault injected, cleared, expired or cancelled, at the step it took effect (a link
                   fault's end says how many frames it touched: `frames`)
-  /plant/sensor_faults  only while a sensor fault acts, every sample of each faulted unit: what it would
-                  have reported without the fault (`clean`, its configured noise included) and what the plant
-                  sent (`sent`: accel m/s^2, gyro rad/s, mag G, baro (hPa, pressure altitude m, deg C), gps
-                  and odometry NED m; NaN when nothing went out), `fresh` (a new sample: its fields_updated
-                  bits, a HIL_GPS or ODOMETRY sent), and GPS's fix_type and satellites (-1 for the others)
+  /plant/sensor_faults/<unit>  from a sensor fault's first sample on, every sample of that faulted unit
+                  (accel, gyro, mag, baro, gps, odometry), packed float64 rows (a block channel: the gyro's are
+                  1000 a second): what it would have reported without the fault (`clean`, its configured
+                  noise included) and what the plant sent (`sent`: accel m/s^2, gyro rad/s, mag G, baro (hPa,
+                  pressure altitude m, deg C), gps and odometry NED m; NaN when nothing went out), `fresh`
+                  (1: a new sample, its fields_updated bits, a HIL_GPS or ODOMETRY sent; 0: none), and GPS's
+                  fix_type and satellites (-1 for the others)
 """
 from __future__ import annotations
 
@@ -30,8 +32,7 @@ TRUTH = {"t": "float", "p": 3, "v": 3, "q": 4, "omega": 3, "eta": 3}
 WRENCH = {"t": "float", "thrust": "float", "torque": 3, "f_ext": 3, "tau_ext": 3, "rotors": 4, "on_ground": "bool",
           "deficit_thrust": "float", "deficit_torque": 3, "commanded": 4, "mass": "float"}
 TRUTH_POSITION = {"t": "float", "p": 3}
-SENSOR_FAULTS = {"t": "float", "unit": "str", "clean": 3, "sent": 3, "fresh": "bool", "fix_type": "int",
-                 "satellites": "int"}
+SENSOR_FAULTS = {"t": "float", "clean": 3, "sent": 3, "fresh": "float", "fix_type": "float", "satellites": "float"}
 BATTERY = {"t": "float", "voltage_v": "float", "current_a": "float", "remaining": "float", "charge": "float",
            "used_mah": "float", "energy_j": "float", "live_cells": "int"}
 _NO_DEFICIT = (0.0, (0.0, 0.0, 0.0))
@@ -53,7 +54,7 @@ class TruthRecorder:
         log.frame_transform(0.0)
         self._ground = None
         self._held = None
-        self._sensor_faults = None
+        self._sensor_faults: dict = {}      # unit -> its /plant/sensor_faults/<unit> channel's add
 
     def record(self, plant, commanded=None) -> None:
         """One sample; commanded: the rotor speeds [rad/s] the autopilot asked for over the step just
@@ -77,14 +78,17 @@ class TruthRecorder:
             self._held = plant.held
 
     def sensor_faults(self, samples) -> None:
-        """The faulted units' samples of one step (SensorSuite.fault_samples); the channel is declared
-        on the first, so a run without sensor faults has none."""
-        ch = self._sensor_faults
-        if ch is None:
-            ch = self._sensor_faults = self.log.channel(
-                "/plant/sensor_faults", SENSOR_FAULTS, description="faulted sensor samples, clean and as sent")
-        for row in samples:
-            ch.write(row[0], row)
+        """The faulted units' samples of one step (SensorSuite.fault_samples: (t, unit, clean, sent,
+        fresh, fix_type, satellites)). A unit's channel is declared on its first, so a run without sensor
+        faults has none; rows are appended (one message per 1000), as a faulted gyro gives one a step."""
+        chans = self._sensor_faults
+        for t, unit, clean, sent, fresh, fix, sats in samples:
+            add = chans.get(unit)
+            if add is None:
+                add = chans[unit] = self.log.block_channel(
+                    f"/plant/sensor_faults/{unit}", SENSOR_FAULTS,
+                    description=f"faulted {unit} samples, clean and as sent", units={"t": "s"}).add
+            add(t, clean[0], clean[1], clean[2], sent[0], sent[1], sent[2], fresh, fix, sats)
 
     def battery(self, t: float, pack) -> None:
         self.pack.write(t, (t, pack.voltage_v, pack.current_a, pack.remaining, pack.charge, pack.used_mah,

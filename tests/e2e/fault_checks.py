@@ -21,10 +21,6 @@ EPS = 1e-9
 SENSOR_PERIOD_S = {"accel": 0.001, "gyro": 0.001, "odometry": 0.001, "mag": 0.01, "baro": 0.02, "gps": 0.1}
 
 
-def _arr(v, n=3):
-    return np.asarray([np.nan if x is None else x for x in v] if v is not None else [np.nan] * n, dtype=float)
-
-
 @dataclass
 class Window:
     id: str
@@ -57,10 +53,13 @@ class Plant:
         self.used, self.charge = np.asarray(b["used_mah"]), np.asarray(b["charge"])
         self.current, self.live_cells = np.asarray(b["current_a"]), np.asarray(b["live_cells"])
         self.sensors: dict[str, list] = {}
-        if "/plant/sensor_faults" in log.channels:
-            for t, m in log.messages("/plant/sensor_faults"):
-                self.sensors.setdefault(m["unit"], []).append(
-                    (m["t"], _arr(m["clean"]), _arr(m["sent"]), m["fresh"], m["fix_type"], m["satellites"]))
+        for topic in log.channels:
+            if topic.startswith("/plant/sensor_faults/"):
+                s = log.series(topic)
+                self.sensors[topic.rsplit("/", 1)[1]] = [
+                    (float(t), clean, sent, bool(fresh), int(fix), int(sats))
+                    for t, clean, sent, fresh, fix, sats in zip(s["t"], s["clean"], s["sent"], s["fresh"],
+                                                                 s["fix_type"], s["satellites"])]
         self.events = [m for _, m in log.messages("/plant/faults")]
         self.t_end = float(self.wt[-1])
 
