@@ -903,6 +903,28 @@ class Plant:
         minv = self._minv
         return (fx * minv, fy * minv, fz * minv)
 
+    def sensed_specific_force(self, c_t: float, g: float) -> Vec3:
+        """sensors.specific_force_body of the plant as it is now with its faults (the delivered thrust,
+        the mass with a payload, the fault forces), in one pass: the same operations on the same
+        values, so the same numbers, for the HIL link's sample of every step a fault acts."""
+        x = self._x
+        w, qx, qy, qz = x[6], x[7], x[8], x[9]
+        if self._held or self._on_ground:
+            return (-g * 2.0 * (qx * qz - w * qy), -g * 2.0 * (qy * qz + w * qx),
+                    -g * (1.0 - 2.0 * (qx * qx + qy * qy)))
+        r1, r2, r3, r4 = self._r
+        if self._eff is not None:
+            s1, s2, s3, s4 = self._eff_sqrt
+            r1, r2, r3, r4 = r1 * s1, r2 * s2, r3 * s3, r4 * s4
+        m = self._m
+        az = -c_t * (r1 * r1 + r2 * r2 + r3 * r3 + r4 * r4) / m
+        if self._xf_on:
+            fx, fy, fz = (self._fex + self._xfx) * m, (self._fey + self._xfy) * m, (self._fez + self._xfz) * m
+        else:
+            fx, fy, fz = self._fex * m, self._fey * m, self._fez * m
+        bx, by, bz = to_body(w, qx, qy, qz, fx / m, fy / m, fz / m)
+        return (bx, by, bz + az)
+
     @property
     def specific_force_body(self) -> Vec3:
         """What an ideal accelerometer at the centre of mass reads [m/s^2], body FRD:

@@ -198,8 +198,7 @@ class HilLink:
         x = p.state
         t_us = p.step_count * self.dt_us
         if self._exact_sf:                  # faults act: the delivered thrust, the mass, the fault forces
-            sf = specific_force_body(x, p.effective_rotor_speeds, p.held or p.on_ground, p.external_force_world,
-                                     self._ct, p.mass, self._g)
+            sf = p.sensed_specific_force(self._ct, self._g)
         else:
             sf = specific_force_body(x, p.rotor_speeds, p.held or p.on_ground,
                                      p.external_force_world if p.wrench_active else None,
@@ -410,17 +409,33 @@ class HilLink:
             self.released_at_us = p.step_count * self.dt_us
             released = True
         pf = self.faults
-        if pf is not None and pf.before_step(p):
+        if pf is not None and not pf.ready_for(p) and pf.before_step(p):
             self._faults_changed()
         cmd = self.omega_wire if self.armed else _ZERO4
         ch = self.actuator_link
         if ch is not None:                  # commands delayed, dropped, duplicated or reordered
+            if self._applied is None:       # the link fault's first step: what it holds until one gets by
+                self._applied = cmd
             out = ch.push(cmd)
             if out:
                 self._applied = out[-1]
             cmd = self._applied             # nothing through this step: the last command it let by
         p.step(cmd)
         return released
+
+    def prepare(self) -> None:
+        """Set the fault terms of the step the next reply starts now, after the sample went out and while
+        the autopilot computes, instead of after the reply came: they depend on the time, the state and
+        the schedule only (faults/apply.py). advance() sets them again if the reply changed what they
+        depend on (a release, a fault command); without faults this does nothing. The sensor faults'
+        noise for the next sample is drawn here too (faults/channels.py: prefetch)."""
+        pf = self.faults
+        if pf is None:
+            return
+        if not pf.ready_for(self.plant) and pf.before_step(self.plant):
+            self._faults_changed()
+        for ch in self.sensors.channels.values():   # the next sample's sensor noise, drawn now
+            ch.prefetch()
 
     def attach_faults(self, faults) -> None:
         """Drive the plant, the sensors and this link from a PlantFaults (quav_sitl_plant.faults)."""
@@ -436,7 +451,7 @@ class HilLink:
         self.sensor_link = sch.links.get("sensor")
         actuator = sch.links.get("actuator")
         if actuator is not None and self.actuator_link is None:
-            self._applied = self.omega_wire if self.armed else _ZERO4
+            self._applied = None            # advance(): the step's command, until one gets through
         self.actuator_link = actuator
         sch.released_frames.clear()         # what a cleared delay still held is dropped: it is stale
         sch.battery.apply(self.pack)

@@ -42,7 +42,8 @@ Untrusted input: an exception out of the HIL link's ``feed`` for one datagram is
 is kept).
 
 Hot path per lockstep step: parse the reply, step the plant, build and send the next datagram
-(one sendto), and only then log (while the autopilot computes). Measured per step and reported
+(one sendto), and only then log and set the next step's fault terms (while the autopilot computes:
+HilLink.prepare). Measured per step and reported
 as ``step_us`` (work between the reply's arrival and the sample's send, pacing excluded) and
 ``log_us``.
 
@@ -509,6 +510,7 @@ class Runner:
         feed = self._feed
         advance = hil.advance
         sample = hil.sample
+        prepare = hil.prepare
         send_sample = self._send_sample
         monitor = self.monitor
 
@@ -567,6 +569,7 @@ class Runner:
             if awaiting is None:                      # a link fault let no sample out: hold the command
                 t_a = pc()
                 continue
+            prepare()                                 # the next step's fault terms, while the autopilot computes
             # ---- wait for the reply to this sample
             while True:
                 raw = recv(0.05)
@@ -654,6 +657,7 @@ class Runner:
                 return self._completed()
             if self.stop_signal is not None:
                 return self._stop_status()
+            hil.prepare()
             # ---- poll: apply the latest command received
             t_a = pc()
             for _ in range(_DRAIN_MAX):

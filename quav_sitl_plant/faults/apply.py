@@ -5,6 +5,11 @@ every step while anything in it varies (a ramp, a sine, wind drag on the current
 weight lever on the current attitude) and held otherwise; the plant applies it over the step (zero-order
 hold, as it does its own wrench). With no fault active nothing is computed at all.
 
+The terms of a step depend only on the plant's time, state and release and on the schedule, all known
+once the step before has been integrated: the HIL link sets them right after it sends a sample, while the
+autopilot computes its answer, not on the answer's path (hil.py: prepare). `ready_for(plant)` says whether
+they still hold; a step's wind is drawn once, so setting its terms again gives the same numbers.
+
 The disturbance it makes, in the estimator's frames, is kept for the truth log: `force_world` [N] (world
 NED, with drag) and `torque_body` [N m] (body FRD); the rotors' share is Plant.rotor_deficit.
 """
@@ -27,11 +32,24 @@ class PlantFaults:
         self.torque_body = (0.0, 0.0, 0.0)
         self.drag_body = (0.0, 0.0, 0.0)
         self.wind = (0.0, 0.0, 0.0)
+        self._wind_step = -1            # the step self.wind was drawn for, and from which model
+        self._wind_model = None
+        self._ready = None              # (step, release time, schedule revision) the terms were set for
+
+    def ready_for(self, plant) -> bool:
+        """True when the plant's fault terms are set for the step that begins now and nothing they depend
+        on has changed since (no request, no release)."""
+        return self._ready == (plant.step_count, plant.release_time, self.schedule.revision)
 
     def before_step(self, plant) -> bool:
         """Switch faults for the step that begins now and set the plant's fault terms; True when the
         active set changed since the last step, by the timeline or by a request (its events are in
-        schedule.drain_events())."""
+        schedule.drain_events()). Called again for the same step it only takes in what changed."""
+        changed = self._switch(plant)
+        self._ready = (plant.step_count, plant.release_time, self.schedule.revision)
+        return changed
+
+    def _switch(self, plant) -> bool:
         sch = self.schedule
         if not sch.pending and not sch.active and not self._dynamic and sch.version == self._version:
             return False
@@ -60,7 +78,10 @@ class PlantFaults:
                 tx, ty, tz = tx + px, ty + py, tz + pz
             wind = sch.wind
             if wind is not None:
-                wn, we, wd = self.wind = wind.step()
+                k = moving.step_count
+                if k != self._wind_step or wind is not self._wind_model:
+                    self.wind, self._wind_step, self._wind_model = wind.step(), k, wind
+                wn, we, wd = self.wind
                 vb = to_body(qw, qx, qy, qz, x[3] - wn, x[4] - we, x[5] - wd)
                 self.drag_body = db = drag_force_body(vb, self.c_lin, self.c_quad)
                 dx, dy, dz = to_world(qw, qx, qy, qz, db[0], db[1], db[2])

@@ -13,6 +13,8 @@ from .catalogue import Fault
 from .wind import gauss_stream
 
 NAN = float("nan")
+_TRIPLES = frozenset({"accel", "gyro", "mag", "odometry"})        # units whose samples are 3 values
+_OFFSET_KINDS = frozenset({"sensor_bias", "sensor_drift", "sensor_noise", "gps_jump", "gps_degrade", "gps_fix_loss"})
 
 
 class SensorChannel:
@@ -33,16 +35,20 @@ class SensorChannel:
         self.jump = (0.0, 0.0, 0.0)
         self.degrade: tuple[int, int] | None = None       # (fix_type, satellites)
         self._normal: dict[str, object] = {}              # fault id -> its rng's gauss draws (gauss_stream)
+        self._pre: dict[str, list] = {}                   # fault id -> [its next sample's noise, drawn ahead]
+        self._offsets = None
 
     def add(self, fault: Fault, t: float, rng: random.Random) -> None:
         self.faults.append((fault, t, rng))
         if fault.kind == "sensor_noise":
             self._normal[fault.id] = gauss_stream(rng).__next__
+            self._pre[fault.id] = [None]
         self._refresh()
 
     def remove(self, fault_id: str) -> None:
         self.faults = [f for f in self.faults if f[0].id != fault_id]
         self._normal.pop(fault_id, None)
+        self._pre.pop(fault_id, None)
         self._refresh()
 
     def _refresh(self) -> None:
@@ -65,6 +71,26 @@ class SensorChannel:
         self.jump = (jx, jy, jz)
         deg = [(f.params["fix_type"], f.params["satellites"]) for f, _, _ in self.faults if f.kind == "gps_degrade"]
         self.degrade = (min(d[0] for d in deg), min(d[1] for d in deg)) if deg else None
+        # only offsets (bias, drift, noise; the GPS kinds act in the GPS sensor): a 3-value sample takes
+        # the short path, the same additions in the same order
+        self._offsets = None
+        if kinds <= _OFFSET_KINDS:
+            self._offsets = tuple(
+                (0, f.params["bias"], None, None) if f.kind == "sensor_bias" else
+                (1, f.params["rate"], t0, None) if f.kind == "sensor_drift" else
+                (2, self._normal[f.id], f.params["sigma"], self._pre[f.id])
+                for f, t0, _ in self.faults if f.kind in ("sensor_bias", "sensor_drift", "sensor_noise"))
+
+    def prefetch(self) -> None:
+        """Draw the noise of the unit's next sample now (off the sample's path): the same draws of the
+        same stream in the same order, kept until a sample takes them. Units of three values only."""
+        if self.unit in _TRIPLES:
+            for f, _, _ in self.faults:
+                if f.kind == "sensor_noise":
+                    slot = self._pre[f.id]
+                    if slot[0] is None:
+                        a, s = self._normal[f.id], f.params["sigma"]
+                        slot[0] = (0.0 + a() * s, 0.0 + a() * s, 0.0 + a() * s)
 
     @property
     def active(self) -> bool:
@@ -72,6 +98,23 @@ class SensorChannel:
 
     def apply(self, t: float, values: Sequence[float]) -> tuple | None:
         """The sample the unit reports at plant time t for the true-plus-noise `values`; None when off."""
+        plan = self._offsets
+        if plan is not None and len(values) == 3:
+            x, y, z = values
+            for code, a, b, drawn in plan:
+                if code == 0:
+                    x, y, z = x + a[0], y + a[1], z + a[2]
+                elif code == 1:
+                    dt = t - b
+                    x, y, z = x + a[0] * dt, y + a[1] * dt, z + a[2] * dt
+                elif drawn[0] is not None:
+                    (dx, dy, dz), drawn[0] = drawn[0], None
+                    x, y, z = x + dx, y + dy, z + dz
+                else:
+                    x += 0.0 + a() * b
+                    y += 0.0 + a() * b
+                    z += 0.0 + a() * b
+            return (x, y, z)
         v = tuple(values)
         if self._delay is not None:
             self._delay.append(v)
@@ -96,6 +139,12 @@ class SensorChannel:
             elif k == "sensor_noise":
                 s = f.params["sigma"]
                 normal = self._normal[f.id]          # rng.gauss(0.0, s)'s numbers, drawn cheaper
+                drawn = self._pre[f.id]
+                if drawn[0] is not None:             # drawn ahead (prefetch): those first
+                    for i in range(3):
+                        out[i] += drawn[0][i]
+                    drawn[0] = None
+                    continue
                 for i in range(n):
                     out[i] += 0.0 + normal() * s
             elif k == "sensor_garbage":

@@ -75,8 +75,11 @@ class WrenchFaults:
         mx = my = mz = 0.0
         for f, t0 in faults:
             p = f.params
-            if f.kind in ("wrench_step", "wrench_ramp", "wrench_sine"):
-                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], p))
+            if f.kind == "wrench_sine":         # sin(w (t - t0) + phase): w and the phase in radians once
+                k = (2.0 * math.pi * p["freq_hz"], math.radians(p["phase_deg"]))
+                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], k))
+            elif f.kind in ("wrench_step", "wrench_ramp"):
+                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], p["ramp_s"] if f.kind == "wrench_ramp" else None))
             elif f.kind == "payload":
                 m = p["mass_kg"]
                 self.mass_kg += m
@@ -92,9 +95,9 @@ class WrenchFaults:
             if kind == "wrench_step":
                 k = 1.0
             elif kind == "wrench_ramp":
-                k = min((t - t0) / p["ramp_s"], 1.0)
+                k = min((t - t0) / p, 1.0)
             else:
-                k = math.sin(2.0 * math.pi * p["freq_hz"] * (t - t0) + math.radians(p["phase_deg"]))
+                k = math.sin(p[0] * (t - t0) + p[1])
             fx, fy, fz = fx + k * f[0], fy + k * f[1], fz + k * f[2]
             tx, ty, tz = tx + k * tau[0], ty + k * tau[1], tz + k * tau[2]
         return (fx, fy, fz), (tx, ty, tz)

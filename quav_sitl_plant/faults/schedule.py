@@ -49,6 +49,7 @@ class FaultSchedule:
         self.links: dict[str, LinkChannel] = {}
         self.released_frames: dict[str, list] = {}   # frames a cleared link fault still held, by direction
         self.version = 0                # bumped on every change of the active set, however it came
+        self.revision = 0               # bumped on every request and every change: terms set before are stale
         self._next_off = _INF           # the earliest end of an active fault (the step looks only at it)
         self._ready_wind: dict[str, Wind] = {}   # wind faults' models, built when scheduled
         for f in faults:
@@ -69,6 +70,7 @@ class FaultSchedule:
             # long enough to stall a step (about a second on a loaded machine); its draws are its own
             self._ready_wind[fault.id] = self._make_wind(fault)
         self.pending.append((fault, live))
+        self.revision += 1
         if live:
             self._live_t0[fault.id] = t_now
         return fault
@@ -88,6 +90,7 @@ class FaultSchedule:
         for i, (f, _) in enumerate(self.pending):
             if f.id == fault_id:
                 del self.pending[i]
+                self.revision += 1
                 self._ready_wind.pop(fault_id, None)
                 self._event(t_now, "cancelled", f)
                 return f
@@ -156,6 +159,7 @@ class FaultSchedule:
     def _rebuild(self) -> None:
         """Effects from the active set (on a change only: the step reads them as plain attributes)."""
         self.version += 1
+        self.revision += 1
         self._next_off = min((a.t_off for a in self.active.values() if a.t_off is not None), default=_INF)
         rotor, wrench, wind, battery = [], [], None, []
         sensors: dict[str, SensorChannel] = {}
