@@ -14,6 +14,12 @@ most 10 % (ratio >= 0.90).
 
     .venv/bin/python benchmarks/bench_fault_speed.py                    # 3 rounds, 20 s mission, base main
     .venv/bin/python benchmarks/bench_fault_speed.py --rounds 5 --base HEAD~1 --seconds 30
+    .venv/bin/python benchmarks/bench_fault_speed.py --rounds 7 --base afdf285 --base-faults   # both, both commits
+
+Also printed: each round's ten faults / no fault (the two flights back to back), and their median; and the
+plant's median lockstep exchange (reply to reply, its STATS cycle_us): a whole flight's real-time factor
+takes every burst of the shared host's other load, the median exchange hardly any, so it is the steadier
+measure of the same cost.
 """
 from __future__ import annotations
 
@@ -99,8 +105,10 @@ def fly(code: Path, scenario: Path, mission: Path, out: Path) -> dict:
     except (OSError, ValueError):
         return {"error": f"exit {r.returncode}: {r.stderr[-400:]}"}
     step = ((s.get("plant_stats") or {}).get("step_us") or {})
+    cycle = ((s.get("plant_stats") or {}).get("cycle_us") or {})
     return {"rtf": s.get("real_time_factor"), "outcome": (s.get("outcome") or {}).get("name"),
-            "wall_s": s.get("wall_s"), "sim_s": s.get("sim_s"), "plant_step_us": step.get("p50")}
+            "wall_s": s.get("wall_s"), "sim_s": s.get("sim_s"), "plant_step_us": step.get("p50"),
+            "cycle_us": cycle.get("p50")}
 
 
 def block_add_cost(n: int = 200_000) -> float:
@@ -121,6 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=20.0, help="mission length (vehicle s)")
     ap.add_argument("--base", default="main", help="the commit to compare the no-fault run with ('' to skip)")
+    ap.add_argument("--base-faults", action="store_true", help="fly the ten faults with the base commit too")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,6 +142,8 @@ def main(argv=None) -> int:
         if a.base:
             sha = unpack(a.base, tmp / "base")
             configs[f"no fault @ {sha}"] = (tmp / "base", clean)
+            if a.base_faults:
+                configs[f"ten faults @ {sha}"] = (tmp / "base", faulty)
         runs: dict[str, list] = {k: [] for k in configs}
         for r in range(a.rounds):
             for name, (code, sc) in configs.items():
@@ -140,15 +151,24 @@ def main(argv=None) -> int:
                 runs[name].append(res)
                 if not a.json:
                     print(f"round {r + 1} {name:>20s}: " + (f"{res['rtf']:.2f}x ({res['outcome']}), plant step "
-                                                          f"p50 {res['plant_step_us']} us" if "rtf" in res
+                                                          f"p50 {res['plant_step_us']} us, exchange p50 "
+                                                          f"{res['cycle_us']} us" if "rtf" in res
                                                           else res["error"]), flush=True)
     med = {k: statistics.median([x["rtf"] for x in v if x.get("rtf")] or [float("nan")]) for k, v in runs.items()}
     step = {k: statistics.median([x["plant_step_us"] for x in v if x.get("plant_step_us")] or [float("nan")])
             for k, v in runs.items()}
+    cyc = {k: statistics.median([x["cycle_us"] for x in v if x.get("cycle_us")] or [float("nan")])
+           for k, v in runs.items()}
     ref = med["no fault"]
+    # within a round the two flights are back to back: their ratio is less exposed to the host's drift
+    per_round = {}
+    for k in runs:
+        if k.startswith("ten faults"):
+            clean_k = "no fault" + k[len("ten faults"):]
+            per_round[k] = [t["rtf"] / c["rtf"] for t, c in zip(runs[k], runs[clean_k]) if t.get("rtf") and c.get("rtf")]
     report = {"mission_s": a.seconds, "rounds": a.rounds, "median_rtf": med, "median_plant_step_us": step,
               "ratio_to_no_fault": {k: v / ref for k, v in med.items()},
-              "block_add_us": block_add_cost(), "runs": runs}
+              "round_ratios": per_round, "median_exchange_us": cyc, "block_add_us": block_add_cost(), "runs": runs}
     if a.json:
         print(json.dumps(report))
         return 0
@@ -157,6 +177,11 @@ def main(argv=None) -> int:
         print(f"  {k:>20s}: {v:6.2f}x real time   ratio to no fault {v / ref:.3f}   "
               f"plant step (reply in -> sample out) p50 {step[k]:.1f} us")
     print(f"  ten faults / no fault = {med['ten faults'] / ref:.3f} (target >= 0.90)")
+    print(f"  lockstep exchange (reply to reply) p50, median over the rounds: no fault {cyc['no fault']:.1f} us, "
+          f"ten faults {cyc['ten faults']:.1f} us: speed ratio {cyc['no fault'] / cyc['ten faults']:.3f}")
+    for k, v in per_round.items():
+        print(f"  {k} / its no fault, round by round: {', '.join(f'{x:.3f}' for x in v)}; median "
+              f"{statistics.median(v) if v else float('nan'):.3f}")
     print(f"  one row appended to a block channel: {report['block_add_us']:.2f} us")
     return 0
 

@@ -172,6 +172,7 @@ class HilLink:
         self._odo_channel = None            # SensorChannel of "odometry" while a fault acts on it
         self._exact_sf = False              # faults act: the specific force from the plant's faulted terms
         self._applied = _ZERO4              # the command a faulted actuator link last let through
+        self._noisy: list = []              # the sensor channels whose noise prepare() draws ahead
         # commands from the autopilot (MAV_CMD_INJECT_FAILURE): answers wait for the next sample
         self.fault_seed = 0                 # seed of a fault model attached by the first command
         self.fault_commands = None          # faults.mavlink_commands.FaultCommands, made on the first command
@@ -434,7 +435,7 @@ class HilLink:
             return
         if not pf.ready_for(self.plant) and pf.before_step(self.plant):
             self._faults_changed()
-        for ch in self.sensors.channels.values():   # the next sample's sensor noise, drawn now
+        for ch in self._noisy:              # the next sample's sensor noise, drawn now
             ch.prefetch()
 
     def attach_faults(self, faults) -> None:
@@ -445,6 +446,7 @@ class HilLink:
         sch = self.faults.schedule
         self.fault_events.extend(sch.drain_events())
         self.sensors.channels = sch.sensors
+        self._noisy = [ch for ch in sch.sensors.values() if ch.noise_ahead]
         odo = sch.sensors.get("odometry")
         self.sensors.set_odometry_off(odo is not None and odo.off)
         self._odo_channel = odo if odo is not None and odo.active else None

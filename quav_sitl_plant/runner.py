@@ -43,9 +43,9 @@ is kept).
 
 Hot path per lockstep step: parse the reply, step the plant, build and send the next datagram
 (one sendto), and only then log and set the next step's fault terms (while the autopilot computes:
-HilLink.prepare). Measured per step and reported
-as ``step_us`` (work between the reply's arrival and the sample's send, pacing excluded) and
-``log_us``.
+HilLink.prepare). Measured per step and reported as ``step_us`` (work between the reply's arrival and
+the sample's send, pacing excluded), ``log_us`` and ``cycle_us`` (reply to reply: the whole lockstep
+exchange, both processes; its median is what a burst of the host's other load moves least).
 
 The log (plant.mcap, simulated time): TruthRecorder's /plant/truth_position at every step (packed
 float64 rows: an append per step), /plant/truth and /plant/wrench at ``log_rate_hz``, /plant/battery at each
@@ -234,6 +234,7 @@ class Runner:
         self.log_us = StepStats()
         self.send_us = StepStats()
         self.late_us = StepStats()
+        self.cycle_us = StepStats()     # lockstep: reply to reply, the whole exchange (both processes)
         self.period_us = StepStats()
         self.resent = 0
         self.resyncs = 0
@@ -504,6 +505,7 @@ class Runner:
         log_append = self.log_us.add
         send_append = self.send_us.add
         late_append = self.late_us.add
+        cycle_append = self.cycle_us.add
         after_send = self._after_send
         recv = link.recv
         send = link.send
@@ -524,6 +526,7 @@ class Runner:
         heard = hil.valid_messages
         t_us = 0
         t_a = wall0
+        t_prev = None
         while True:
             # ---- the reply to sample k (t_us) has arrived at t_a: step, build and send k+1
             advance()
@@ -560,6 +563,9 @@ class Runner:
             send_append((t_b - t_s) * 1e6)
             after_send()
             log_append((pc() - t_b) * 1e6)
+            if t_prev is not None:
+                cycle_append((t_a - t_prev) * 1e6)
+            t_prev = t_a
             if monitor.outcome is not None:
                 return self._tripped()
             if dur_us is not None and t_us >= dur_us:
@@ -704,7 +710,7 @@ class Runner:
             "feed_errors": self.feed_errors, "last_feed_error": self.last_feed_error,
             "link": self.link.stats.as_dict(),
             "step_us": self.hot_us.summary(), "send_us": self.send_us.summary(),
-            "log_us": self.log_us.summary(),
+            "log_us": self.log_us.summary(), "cycle_us": self.cycle_us.summary(),
         }
         if cfg.lockstep:
             out["pacing_late_us"] = self.late_us.summary()

@@ -34,19 +34,22 @@ class PlantFaults:
         self.wind = (0.0, 0.0, 0.0)
         self._wind_step = -1            # the step self.wind was drawn for, and from which model
         self._wind_model = None
-        self._ready = None              # (step, release time, schedule revision) the terms were set for
+        self._ready_k = -1              # the step the terms were set for, and with what: whether the
+        self._ready_held = True         # plant was held (the release moves the timeline's onsets) and
+        self._ready_rev = -1            # the schedule's revision (any request or change)
 
     def ready_for(self, plant) -> bool:
         """True when the plant's fault terms are set for the step that begins now and nothing they depend
         on has changed since (no request, no release)."""
-        return self._ready == (plant.step_count, plant.release_time, self.schedule.revision)
+        return (self._ready_k == plant.step_count and self._ready_rev == self.schedule.revision
+                and self._ready_held == plant.held)
 
     def before_step(self, plant) -> bool:
         """Switch faults for the step that begins now and set the plant's fault terms; True when the
         active set changed since the last step, by the timeline or by a request (its events are in
         schedule.drain_events()). Called again for the same step it only takes in what changed."""
         changed = self._switch(plant)
-        self._ready = (plant.step_count, plant.release_time, self.schedule.revision)
+        self._ready_k, self._ready_held, self._ready_rev = plant.step_count, plant.held, self.schedule.revision
         return changed
 
     def _switch(self, plant) -> bool:

@@ -37,6 +37,7 @@ class SensorChannel:
         self._normal: dict[str, object] = {}              # fault id -> its rng's gauss draws (gauss_stream)
         self._pre: dict[str, list] = {}                   # fault id -> [its next sample's noise, drawn ahead]
         self._offsets = None
+        self.noise_ahead: tuple = ()
 
     def add(self, fault: Fault, t: float, rng: random.Random) -> None:
         self.faults.append((fault, t, rng))
@@ -81,16 +82,16 @@ class SensorChannel:
                 (2, self._normal[f.id], f.params["sigma"], self._pre[f.id])
                 for f, t0, _ in self.faults if f.kind in ("sensor_bias", "sensor_drift", "sensor_noise"))
 
+        # noise drawn ahead (prefetch): the units of three values
+        self.noise_ahead = tuple((self._pre[f.id], self._normal[f.id], f.params["sigma"])
+                                 for f, _, _ in self.faults if f.kind == "sensor_noise") if self.unit in _TRIPLES else ()
+
     def prefetch(self) -> None:
         """Draw the noise of the unit's next sample now (off the sample's path): the same draws of the
-        same stream in the same order, kept until a sample takes them. Units of three values only."""
-        if self.unit in _TRIPLES:
-            for f, _, _ in self.faults:
-                if f.kind == "sensor_noise":
-                    slot = self._pre[f.id]
-                    if slot[0] is None:
-                        a, s = self._normal[f.id], f.params["sigma"]
-                        slot[0] = (0.0 + a() * s, 0.0 + a() * s, 0.0 + a() * s)
+        same stream in the same order, kept until a sample takes them (noise_ahead: none to draw)."""
+        for slot, a, s in self.noise_ahead:
+            if slot[0] is None:
+                slot[0] = (0.0 + a() * s, 0.0 + a() * s, 0.0 + a() * s)
 
     @property
     def active(self) -> bool:

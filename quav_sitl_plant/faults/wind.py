@@ -27,6 +27,7 @@ import math
 import random
 
 FT = 0.3048
+GUST_BLOCK = 32             # gusts made this many steps at a time (Wind._gusts)
 _TWOPI = 2.0 * math.pi
 
 
@@ -166,36 +167,54 @@ class Wind:
                 ax.start_stationary(self.rng)
         self._normal = gauss_stream(self.rng).__next__     # the same draws as rng.gauss, cheaper
         self.gust = (0.0, 0.0, 0.0)
+        self._ahead: list = []                              # the next steps' gusts, latest first
 
     def step(self) -> tuple[float, float, float]:
         """Advance one plant step; the wind (NED) for that step."""
         m = self.mean
         if self.axes is None:
             return m
+        ahead = self._ahead
+        if not ahead:
+            ahead = self._ahead = self._gusts(GUST_BLOCK)
+        g = self.gust = ahead.pop()
+        return (m[0] + g[0], m[1] + g[1], m[2] + g[2])
+
+    def _gusts(self, n: int) -> list:
+        """The gusts (NED) of the next n steps, the last one first. They depend on nothing but the filters
+        and their draws, so they are made n at a time: one tight loop instead of n calls, the same numbers."""
         normal = self._normal
         au, av, aw = self.axes
-        # DrydenAxis.advance of u (first order), v and w (second order), written out: the plant does this
-        # every step, and the same operations in the same order give the same numbers
-        u = au.x1 = au.phi[0] * au.x1 + au.chol[0] * normal()
-        p00, p01, p10, p11 = av.phi
-        l00, _, l10, l11 = av.chol
-        n1 = normal()
-        n2 = normal()
-        x1, x2 = av.x1, av.x2
-        x1n = av.x1 = p00 * x1 + p01 * x2 + l00 * n1
-        x2n = av.x2 = p10 * x1 + p11 * x2 + l10 * n1 + l11 * n2
-        v = av.c[0] * x1n + av.c[1] * x2n
-        p00, p01, p10, p11 = aw.phi
-        l00, _, l10, l11 = aw.chol
-        n1 = normal()
-        n2 = normal()
-        x1, x2 = aw.x1, aw.x2
-        x1n = aw.x1 = p00 * x1 + p01 * x2 + l00 * n1
-        x2n = aw.x2 = p10 * x1 + p11 * x2 + l10 * n1 + l11 * n2
-        w = aw.c[0] * x1n + aw.c[1] * x2n
-        g = (self.cu * u - self.su * v, self.su * u + self.cu * v, w)
-        self.gust = g
-        return (m[0] + g[0], m[1] + g[1], m[2] + g[2])
+        cu, su = self.cu, self.su
+        phi_u, chol_u = au.phi[0], au.chol[0]
+        vp00, vp01, vp10, vp11 = av.phi
+        vl00, _, vl10, vl11 = av.chol
+        vc0, vc1 = av.c
+        wp00, wp01, wp10, wp11 = aw.phi
+        wl00, _, wl10, wl11 = aw.chol
+        wc0, wc1 = aw.c
+        ux, vx1, vx2, wx1, wx2 = au.x1, av.x1, av.x2, aw.x1, aw.x2
+        out = []
+        for _ in range(n):
+            # DrydenAxis.advance of u (first order), v and w (second order), written out: the same
+            # operations in the same order give the same numbers
+            u = ux = phi_u * ux + chol_u * normal()
+            n1 = normal()
+            n2 = normal()
+            x1 = vx1
+            vx1 = vp00 * x1 + vp01 * vx2 + vl00 * n1
+            vx2 = vp10 * x1 + vp11 * vx2 + vl10 * n1 + vl11 * n2
+            v = vc0 * vx1 + vc1 * vx2
+            n1 = normal()
+            n2 = normal()
+            x1 = wx1
+            wx1 = wp00 * x1 + wp01 * wx2 + wl00 * n1
+            wx2 = wp10 * x1 + wp11 * wx2 + wl10 * n1 + wl11 * n2
+            w = wc0 * wx1 + wc1 * wx2
+            out.append((cu * u - su * v, su * u + cu * v, w))
+        au.x1, av.x1, av.x2, aw.x1, aw.x2 = ux, vx1, vx2, wx1, wx2
+        out.reverse()
+        return out
 
 
 def drag_force_body(v_rel_body, c_lin, c_quad) -> tuple[float, float, float]:
