@@ -173,13 +173,24 @@ class LinkChannel:
         self._held = None
         self.dropped = self.duplicated = self.reordered = 0
         self.frames: dict[str, int] = {}        # fault id -> frames it dropped, delayed, duplicated or swapped
+        self._simple = None                     # drops and duplicates only: (drops, duplicates) as draws
 
     def add(self, fault: Fault, rng: random.Random) -> None:
         self.faults.append((fault, rng))
+        self._replan()
+
+    def _replan(self) -> None:
+        """Drops and duplicates only (the usual case): push takes a short path, the same draws in the same
+        order."""
+        self._simple = None
+        if all(f.kind in ("link_drop", "link_duplicate") for f, _ in self.faults):
+            self._simple = tuple(tuple((f.id, rng.random, f.params["p"]) for f, rng in self.faults if f.kind == kind)
+                                 for kind in ("link_drop", "link_duplicate"))
 
     def remove(self, fault_id: str) -> list:
         """Clear one fault; what its delay or reordering still holds is released in order."""
         self.faults = [f for f in self.faults if f[0].id != fault_id]
+        self._replan()
         if any(f.kind in ("link_delay", "link_reorder") for f, _ in self.faults):
             return []
         out = list(self._queue)
@@ -198,6 +209,21 @@ class LinkChannel:
         return bool(self.faults)
 
     def push(self, frame) -> list:
+        simple = self._simple
+        if simple is not None and not self._queue and self._held is None:
+            drops, duplicates = simple
+            for fid, draw, p in drops:
+                if draw() < p:
+                    self.dropped += 1
+                    self.frames[fid] = self.frames.get(fid, 0) + 1
+                    return []
+            out = [frame]
+            for fid, draw, p in duplicates:
+                if draw() < p:
+                    self.duplicated += 1
+                    self.frames[fid] = self.frames.get(fid, 0) + 1
+                    out = out + [frame]
+            return out
         delay = 0
         delayer = None
         touched = self.frames
