@@ -1,9 +1,9 @@
 """What the active rotor and wrench faults do to the plant's physics (pure; the plant calls these).
 
 RotorFaults, per rotor: ``effectiveness`` multiplies its thrust and drag torque (1 - loss; losses of
-several faults multiply); ``command(i, omega_cmd, omega_now)`` is the speed the motor is driven to (0 when
-off, the stuck speed, at most frac x omega_max); ``lag`` a motor time constant that replaces the vehicle
-file's (None: unchanged).
+several faults multiply); ``command(i, omega_cmd, omega_max)`` is the speed the motor is driven to (0 when
+off; the stuck speed: the one it had at the onset, or speed_frac x omega_max; at most frac x omega_max);
+``lag`` a motor time constant that replaces the vehicle file's (None: unchanged).
 
 BatteryFaults: what the battery faults do to the pack (battery.Pack.set_faults): capacities multiply,
 failed cells add up, drain factors multiply.
@@ -20,12 +20,13 @@ from .catalogue import Fault
 
 
 class RotorFaults:
-    __slots__ = ("effectiveness", "off", "stuck", "max_frac", "lag", "any_speed")
+    __slots__ = ("effectiveness", "off", "stuck", "stuck_frac", "max_frac", "lag", "any_speed")
 
     def __init__(self):
         self.effectiveness = [1.0, 1.0, 1.0, 1.0]
         self.off = [False] * 4
-        self.stuck: list[float | None] = [None] * 4
+        self.stuck: list[float | None] = [None] * 4          # [rad/s] the speed at the onset
+        self.stuck_frac: list[float | None] = [None] * 4     # of omega_max, when the fault gave one
         self.max_frac = [1.0] * 4
         self.lag: list[float | None] = [None] * 4
         self.any_speed = False
@@ -41,12 +42,16 @@ class RotorFaults:
             elif f.kind == "rotor_off":
                 r.off[i] = True
             elif f.kind == "rotor_stuck":
-                r.stuck[i] = stuck_speed
+                if stuck_speed is not None:
+                    r.stuck[i] = stuck_speed
+                else:
+                    r.stuck_frac[i] = f.params["speed_frac"]
             elif f.kind == "rotor_max_speed":
                 r.max_frac[i] = min(r.max_frac[i], f.params["frac"])
             elif f.kind == "motor_lag":
                 r.lag[i] = f.params["tau_s"]
-        r.any_speed = any(r.off) or any(s is not None for s in r.stuck) or any(m < 1.0 for m in r.max_frac)
+        r.any_speed = (any(r.off) or any(s is not None for s in r.stuck + r.stuck_frac)
+                       or any(m < 1.0 for m in r.max_frac))
         return r
 
     @property
@@ -60,6 +65,9 @@ class RotorFaults:
         s = self.stuck[i]
         if s is not None:
             return s
+        s = self.stuck_frac[i]
+        if s is not None:
+            return s * omega_max
         cap = self.max_frac[i] * omega_max
         return omega_cmd if omega_cmd < cap else cap
 

@@ -112,7 +112,7 @@ def test_rotor_faults_combine_per_rotor():
     r = s.rotor
     assert r.effectiveness == [0.25, 1.0, 1.0, 1.0]
     assert r.command(1, 900.0, 1000.0) == 410.0          # stuck at its speed at the onset
-    assert r.stuck[2] is None and s.active["rotor_stuck.rotor3.4"].fault.params["speed_frac"] == 0.5
+    assert r.command(2, 900.0, 1000.0) == r.command(2, 100.0, 1000.0) == 500.0   # stuck at half the top speed
     assert r.command(3, 900.0, 1000.0) == 600.0 and r.command(3, 500.0, 1000.0) == 500.0
     assert not r.nominal and RotorFaults().nominal
 

@@ -58,6 +58,16 @@ def test_rotor_off_stuck_and_capped_change_what_the_motors_are_driven_to():
     assert plant.rotor_speeds == pytest.approx((300.0, V.omega_min, W, 0.2 * V.omega_max))
 
 
+def test_a_rotor_stuck_at_a_given_speed_holds_it_whatever_the_command():
+    """speed_frac used to be ignored: the 'stuck' rotor followed its command (the fault matrix showed no
+    effect at all)."""
+    plant, pf = flying({"kind": "rotor_stuck", "target": "rotor1", "params": {"speed_frac": 0.15}})
+    for cmd in ((300.0,) * 4, (W,) * 4):
+        run(plant, pf, 1, cmd=cmd)
+        assert plant.rotor_speeds[0] == pytest.approx(0.15 * V.omega_max) and plant.rotor_speeds[1] == cmd[1]
+    assert plant.rotor_faults_active
+
+
 def test_a_motor_lag_fault_slows_one_rotor_only():
     plant, pf = flying({"kind": "motor_lag", "target": "rotor2", "params": {"tau_s": 0.05}})
     run(plant, pf, 50, cmd=(W + 50,) * 4)
