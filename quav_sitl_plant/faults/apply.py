@@ -56,7 +56,10 @@ class PlantFaults:
         sch = self.schedule
         if not sch.pending and not sch.active and not self._dynamic and sch.version == self._version:
             return False
-        changed = sch.advance(plant.t, plant.release_time, plant.rotor_speeds) or sch.version != self._version
+        t = plant.t
+        # the timeline moves only at an onset or an end: between them, nothing to ask the schedule
+        moved = (sch.pending or t >= sch.next_off - 1e-9) and sch.advance(t, plant.release_time, plant.rotor_speeds)
+        changed = moved or sch.version != self._version
         if changed:
             self._version = sch.version
             plant.set_rotor_faults(sch.rotor if sch.active else None)
@@ -65,9 +68,9 @@ class PlantFaults:
             self._dynamic = sch.wind is not None or not w.constant or self._com_on
             if not self._dynamic:
                 self.wind, self.drag_body = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-                self._set_wrench(plant, w.at(plant.t), None)
+                self._set_wrench(plant, w.at(t), None)
         if self._dynamic:
-            self._set_wrench(plant, sch.wrench.at(plant.t), plant)
+            self._set_wrench(plant, sch.wrench.at(t), plant)
         return changed
 
     def _set_wrench(self, plant, wrench, moving) -> None:
