@@ -3,7 +3,9 @@
 One ``HilLink`` serves one Plant. Per physics step k the runner calls
 
     data = link.sample()            # ONE datagram: the sensors and the truth at t_k
-    ... send it, wait ...
+    ... send it ...
+    link.prepare()                  # faults only: the terms of step k, while the autopilot computes
+    ... wait ...
     link.feed(datagram, source, awaiting_us=t_k)   # True: it held the actuator reply to sample k
     link.advance()                  # release rule, then Plant.step(command) over [t_k, t_k+1]
 
