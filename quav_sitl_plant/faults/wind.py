@@ -182,37 +182,14 @@ class Wind:
 
     def _gusts(self, n: int) -> list:
         """The gusts (NED) of the next n steps, the last one first. They depend on nothing but the filters
-        and their draws, so they are made n at a time: one tight loop instead of n calls, the same numbers."""
+        and their draws, so they are made n at a time, off the step that uses them."""
         normal = self._normal
         au, av, aw = self.axes
         cu, su = self.cu, self.su
-        phi_u, chol_u = au.phi[0], au.chol[0]
-        vp00, vp01, vp10, vp11 = av.phi
-        vl00, _, vl10, vl11 = av.chol
-        vc0, vc1 = av.c
-        wp00, wp01, wp10, wp11 = aw.phi
-        wl00, _, wl10, wl11 = aw.chol
-        wc0, wc1 = aw.c
-        ux, vx1, vx2, wx1, wx2 = au.x1, av.x1, av.x2, aw.x1, aw.x2
         out = []
         for _ in range(n):
-            # DrydenAxis.advance of u (first order), v and w (second order), written out: the same
-            # operations in the same order give the same numbers
-            u = ux = phi_u * ux + chol_u * normal()
-            n1 = normal()
-            n2 = normal()
-            x1 = vx1
-            vx1 = vp00 * x1 + vp01 * vx2 + vl00 * n1
-            vx2 = vp10 * x1 + vp11 * vx2 + vl10 * n1 + vl11 * n2
-            v = vc0 * vx1 + vc1 * vx2
-            n1 = normal()
-            n2 = normal()
-            x1 = wx1
-            wx1 = wp00 * x1 + wp01 * wx2 + wl00 * n1
-            wx2 = wp10 * x1 + wp11 * wx2 + wl10 * n1 + wl11 * n2
-            w = wc0 * wx1 + wc1 * wx2
+            u, v, w = au.advance(normal), av.advance(normal), aw.advance(normal)
             out.append((cu * u - su * v, su * u + cu * v, w))
-        au.x1, av.x1, av.x2, aw.x1, aw.x2 = ux, vx1, vx2, wx1, wx2
         out.reverse()
         return out
 
