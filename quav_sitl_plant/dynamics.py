@@ -45,6 +45,7 @@ from typing import Sequence
 
 from .rotation import to_body
 from .rotors import RotorModel, rotor_wrench
+from .sensors import specific_force_body
 from .vehicle import VehicleParams
 from .wrench import NO_WRENCH, ExternalWrench, body_torque_from_euler_torque_sc
 
@@ -904,26 +905,11 @@ class Plant:
         return (fx * minv, fy * minv, fz * minv)
 
     def sensed_specific_force(self, c_t: float, g: float) -> Vec3:
-        """sensors.specific_force_body of the plant as it is now with its faults (the delivered thrust,
-        the mass with a payload, the fault forces), in one pass: the same operations on the same
-        values, so the same numbers, for the HIL link's sample of every step a fault acts."""
-        x = self._x
-        w, qx, qy, qz = x[6], x[7], x[8], x[9]
-        if self._held or self._on_ground:
-            return (-g * 2.0 * (qx * qz - w * qy), -g * 2.0 * (qy * qz + w * qx),
-                    -g * (1.0 - 2.0 * (qx * qx + qy * qy)))
-        r1, r2, r3, r4 = self._r
-        if self._eff is not None:
-            s1, s2, s3, s4 = self._eff_sqrt
-            r1, r2, r3, r4 = r1 * s1, r2 * s2, r3 * s3, r4 * s4
-        m = self._m
-        az = -c_t * (r1 * r1 + r2 * r2 + r3 * r3 + r4 * r4) / m
-        if self._xf_on:
-            fx, fy, fz = (self._fex + self._xfx) * m, (self._fey + self._xfy) * m, (self._fez + self._xfz) * m
-        else:
-            fx, fy, fz = self._fex * m, self._fey * m, self._fez * m
-        bx, by, bz = to_body(w, qx, qy, qz, fx / m, fy / m, fz / m)
-        return (bx, by, bz + az)
+        """sensors.specific_force_body of the plant as it is now with its faults (the delivered thrust, the
+        mass with a payload, the fault forces), fed from its own fields rather than its public properties:
+        the HIL link's accelerometer on every step a fault acts."""
+        return specific_force_body(self._x, self._effective_speeds(), self._held or self._on_ground,
+                                   self.external_force_world, c_t, self._m, g)
 
     @property
     def specific_force_body(self) -> Vec3:
