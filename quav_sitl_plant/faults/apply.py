@@ -57,9 +57,7 @@ class PlantFaults:
         if not sch.pending and not sch.active and not self._dynamic and sch.version == self._version:
             return False
         t = plant.t
-        # the timeline moves only at an onset or an end: between them, nothing to ask the schedule
-        moved = (sch.pending or t >= sch.next_off - 1e-9) and sch.advance(t, plant.release_time, plant.rotor_speeds)
-        changed = moved or sch.version != self._version
+        changed = sch.advance(t, plant.release_time, plant.rotor_speeds) or sch.version != self._version
         if changed:
             self._version = sch.version
             plant.set_rotor_faults(sch.rotor if sch.active else None)

@@ -144,12 +144,6 @@ class FaultSchedule:
             self._rebuild()
         return changed
 
-    @property
-    def next_off(self) -> float:
-        """Plant time of the earliest end of an active fault (inf: none ends): until then, and with nothing
-        pending, advance() changes nothing."""
-        return self._next_off
-
     def _deactivate(self, a: _Active, t: float, why: str) -> None:
         f = a.fault
         del self.active[f.id]
