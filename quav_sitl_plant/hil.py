@@ -411,9 +411,8 @@ class HilLink:
             p.release()
             self.released_at_us = p.step_count * self.dt_us
             released = True
-        pf = self.faults
-        if pf is not None and not pf.ready_for(p) and pf.before_step(p):
-            self._faults_changed()
+        if self.faults is not None:
+            self._set_fault_terms()
         cmd = self.omega_wire if self.armed else _ZERO4
         ch = self.actuator_link
         if ch is not None:                  # commands delayed, dropped, duplicated or reordered
@@ -432,13 +431,17 @@ class HilLink:
         the schedule only (faults/apply.py). advance() sets them again if the reply changed what they
         depend on (a release, a fault command); without faults this does nothing. The sensor faults'
         noise for the next sample is drawn here too (faults/channels.py: prefetch)."""
-        pf = self.faults
-        if pf is None:
+        if self.faults is None:
             return
-        if not pf.ready_for(self.plant) and pf.before_step(self.plant):
-            self._faults_changed()
+        self._set_fault_terms()
         for ch in self._noisy:              # the next sample's sensor noise, drawn now
             ch.prefetch()
+
+    def _set_fault_terms(self) -> None:
+        """The fault terms of the step that begins now, unless already set and still valid."""
+        pf, p = self.faults, self.plant
+        if not pf.ready_for(p) and pf.before_step(p):
+            self._faults_changed()
 
     def attach_faults(self, faults) -> None:
         """Drive the plant, the sensors and this link from a PlantFaults (quav_sitl_plant.faults)."""

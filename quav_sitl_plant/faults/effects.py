@@ -86,8 +86,10 @@ class WrenchFaults:
             if f.kind == "wrench_sine":         # sin(w (t - t0) + phase): w and the phase in radians once
                 k = (2.0 * math.pi * p["freq_hz"], math.radians(p["phase_deg"]))
                 self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], k))
-            elif f.kind in ("wrench_step", "wrench_ramp"):
-                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], p["ramp_s"] if f.kind == "wrench_ramp" else None))
+            elif f.kind == "wrench_ramp":
+                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], p["ramp_s"]))
+            elif f.kind == "wrench_step":
+                self.terms.append((f.kind, t0, p["force_world"], p["torque_body"], None))
             elif f.kind == "payload":
                 m = p["mass_kg"]
                 self.mass_kg += m
